@@ -1,0 +1,2 @@
+flatsight_add_test(NAME unit_geometry_camera_model SOURCES camera_model_test.cpp
+                   LIBS flatsight::geometry opencv_calib3d)

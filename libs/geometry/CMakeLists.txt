@@ -1,6 +1,7 @@
 # flatsight::geometry: camera model, calibration, image -> laser-plane mapping.
 add_library(flatsight_geometry STATIC
   src/camera_model.cpp
+  src/laser_lut.cpp
 )
 add_library(flatsight::geometry ALIAS flatsight_geometry)
 target_include_directories(flatsight_geometry PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -1,0 +1,1 @@
+flatsight_add_bench(bench_geometry SOURCES lut_bench.cpp LIBS flatsight::geometry)

@@ -1,0 +1,17 @@
+#include "flatsight/common/clock.hpp"
+
+#include <ctime>
+
+namespace flatsight::common {
+namespace {
+std::int64_t read_clock(clockid_t id) {
+  timespec ts{};
+  clock_gettime(id, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+}  // namespace
+
+std::int64_t monotonic_ns() { return read_clock(CLOCK_MONOTONIC); }
+std::int64_t wall_clock_ns() { return read_clock(CLOCK_REALTIME); }
+
+}  // namespace flatsight::common

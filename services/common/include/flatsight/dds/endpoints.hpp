@@ -1,0 +1,178 @@
+#pragma once
+/// Typed writers and readers. A Reader's DDS listener only moves samples into a bounded queue;
+/// the service's worker thread pops them. Queue overflow is counted, never silent.
+
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/DataWriterListener.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <ctime>
+
+#include "flatsight/common/bounded_queue.hpp"
+#include "flatsight/dds/participant.hpp"
+#include "flatsight/dds/topics.hpp"
+
+namespace flatsight::dds {
+
+/// Writes samples of `PubSubT::type` on one topic with the QoS of that topic.
+template <typename PubSubT>
+class Writer {
+ public:
+  using Sample = typename PubSubT::type;
+
+  /// Throws std::runtime_error when the topic or writer cannot be created (start-up only).
+  Writer(Participant& participant, const std::string& topic_name)
+      : participant_(participant) {
+    auto* topic = participant.topic<PubSubT>(topic_name);
+    if (topic == nullptr) throw std::runtime_error("cannot create DDS topic " + topic_name);
+    writer_ = participant.publisher()->create_datawriter(topic, writer_qos(qos_of(topic_name)),
+                                                         &listener_);
+    if (writer_ == nullptr) throw std::runtime_error("cannot create DDS writer on " + topic_name);
+  }
+  ~Writer() { participant_.publisher()->delete_datawriter(writer_); }
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+
+  /// Publishes one sample. Returns false (and counts it) if DDS refused it.
+  bool write(const Sample& sample) {
+    if (writer_->write(const_cast<Sample*>(&sample))) {
+      ++written_;
+      return true;
+    }
+    ++failed_;
+    return false;
+  }
+
+  /// Number of readers currently matched.
+  int matched() const { return listener_.matched.load(); }
+  /// Waits until at least `count` readers are matched; false on timeout.
+  bool wait_for_readers(int count, std::chrono::milliseconds timeout) const {
+    const auto until = std::chrono::steady_clock::now() + timeout;
+    while (matched() < count) {
+      if (std::chrono::steady_clock::now() > until) return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return true;
+  }
+  std::uint64_t written() const { return written_.load(); }
+  std::uint64_t failed() const { return failed_.load(); }
+  eprosima::fastdds::dds::DataWriter* get() const { return writer_; }
+
+ private:
+  struct Listener : eprosima::fastdds::dds::DataWriterListener {
+    void on_publication_matched(eprosima::fastdds::dds::DataWriter*,
+                                const eprosima::fastdds::dds::PublicationMatchedStatus& s) override {
+      matched.store(s.current_count);
+    }
+    std::atomic<int> matched{0};
+  };
+
+  Participant& participant_;
+  Listener listener_;
+  eprosima::fastdds::dds::DataWriter* writer_ = nullptr;
+  std::atomic<std::uint64_t> written_{0};
+  std::atomic<std::uint64_t> failed_{0};
+};
+
+/// A received sample and when it arrived (CLOCK_MONOTONIC ns, for latency statistics).
+template <typename Sample>
+struct Received {
+  Sample sample;
+  std::int64_t received_ns = 0;
+};
+
+/// Reads samples of `PubSubT::type` from one topic into a bounded queue.
+template <typename PubSubT>
+class Reader {
+ public:
+  using Sample = typename PubSubT::type;
+
+  /// Throws std::runtime_error when the topic or reader cannot be created (start-up only).
+  Reader(Participant& participant, const std::string& topic_name, std::size_t queue_capacity,
+         common::OverflowPolicy policy = common::OverflowPolicy::kDropOldest)
+      : participant_(participant), listener_(queue_capacity, policy) {
+    auto* topic = participant.topic<PubSubT>(topic_name);
+    if (topic == nullptr) throw std::runtime_error("cannot create DDS topic " + topic_name);
+    reader_ = participant.subscriber()->create_datareader(topic, reader_qos(qos_of(topic_name)),
+                                                          &listener_);
+    if (reader_ == nullptr) throw std::runtime_error("cannot create DDS reader on " + topic_name);
+  }
+  ~Reader() {
+    reader_->set_listener(nullptr);
+    participant_.subscriber()->delete_datareader(reader_);
+  }
+  Reader(const Reader&) = delete;
+  Reader& operator=(const Reader&) = delete;
+
+  /// The next sample, waiting up to `timeout`.
+  template <typename Rep, typename Period>
+  std::optional<Received<Sample>> pop_for(std::chrono::duration<Rep, Period> timeout) {
+    return listener_.queue.pop_for(timeout);
+  }
+  /// Stops queueing; waiting workers wake up.
+  void close() { listener_.queue.close(); }
+
+  int matched() const { return listener_.matched.load(); }
+  bool wait_for_writers(int count, std::chrono::milliseconds timeout) const {
+    const auto until = std::chrono::steady_clock::now() + timeout;
+    while (matched() < count) {
+      if (std::chrono::steady_clock::now() > until) return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return true;
+  }
+  /// Samples taken from DDS.
+  std::uint64_t received() const { return listener_.queue.pushed(); }
+  /// Samples lost: queue overflow, plus samples DDS reports as lost (best-effort gaps).
+  std::uint64_t dropped() const { return listener_.queue.dropped() + listener_.lost.load(); }
+  std::size_t queue_high_water() const { return listener_.queue.high_water(); }
+
+ private:
+  struct Listener : eprosima::fastdds::dds::DataReaderListener {
+    Listener(std::size_t capacity, common::OverflowPolicy policy) : queue(capacity, policy) {}
+    void on_data_available(eprosima::fastdds::dds::DataReader* reader) override {
+      // Runs on a DDS thread: take, stamp, queue; nothing else, and nothing may throw.
+      try {
+        eprosima::fastdds::dds::SampleInfo info;
+        while (true) {
+          Received<Sample> item;
+          if (reader->take_next_sample(&item.sample, &info) != ReturnCode_t::RETCODE_OK) break;
+          if (!info.valid_data) continue;
+          timespec ts{};
+          clock_gettime(CLOCK_MONOTONIC, &ts);
+          item.received_ns = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+          queue.push(std::move(item));
+        }
+      } catch (...) {
+        lost.fetch_add(1);
+      }
+    }
+    void on_subscription_matched(eprosima::fastdds::dds::DataReader*,
+                                 const eprosima::fastdds::dds::SubscriptionMatchedStatus& s) override {
+      matched.store(s.current_count);
+    }
+    void on_sample_lost(eprosima::fastdds::dds::DataReader*,
+                        const eprosima::fastdds::dds::SampleLostStatus& s) override {
+      lost.fetch_add(static_cast<std::uint64_t>(s.total_count_change));
+    }
+    common::BoundedQueue<Received<Sample>> queue;
+    std::atomic<int> matched{0};
+    std::atomic<std::uint64_t> lost{0};
+  };
+
+  using ReturnCode_t = eprosima::fastrtps::types::ReturnCode_t;
+  Participant& participant_;
+  Listener listener_;
+  eprosima::fastdds::dds::DataReader* reader_ = nullptr;
+};
+
+}  // namespace flatsight::dds

@@ -1,0 +1,70 @@
+#pragma once
+/// A DDS participant created from a Fast DDS XML profile, owning every entity made through it.
+
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+namespace flatsight::dds {
+
+/// Where the participant's transport settings come from.
+struct ParticipantOptions {
+  /// Fast DDS XML file; empty: $FLATSIGHT_DDS_PROFILES, else Fast DDS defaults (UDP + SHM).
+  std::string profiles_file;
+  /// Participant profile name in that file; empty: the file's default participant profile.
+  std::string profile;
+  /// DDS domain; -1: $FLATSIGHT_DOMAIN, else 0.
+  int domain = -1;
+  /// Participant name shown by DDS tools, e.g. "flatsight-extraction".
+  std::string name = "flatsight";
+  /// Optional listener for discovery callbacks (owned by the caller, outlives the participant).
+  eprosima::fastdds::dds::DomainParticipantListener* listener = nullptr;
+};
+
+/// The domain given by `requested`, or $FLATSIGHT_DOMAIN, or 0. Out-of-range values give -1.
+int resolve_domain(int requested);
+
+class Participant {
+ public:
+  /// Creates the participant. On failure returns null and sets `error` to one line naming the
+  /// file or profile that failed.
+  static std::unique_ptr<Participant> create(const ParticipantOptions& options, std::string* error);
+  ~Participant();
+
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+
+  eprosima::fastdds::dds::DomainParticipant* get() const { return participant_; }
+  eprosima::fastdds::dds::Publisher* publisher() const { return publisher_; }
+  eprosima::fastdds::dds::Subscriber* subscriber() const { return subscriber_; }
+  int domain() const { return domain_; }
+
+  /// The topic `name` of type `PubSubT`, registering the type and creating the topic once.
+  template <typename PubSubT>
+  eprosima::fastdds::dds::Topic* topic(const std::string& name) {
+    eprosima::fastdds::dds::TypeSupport type(new PubSubT());
+    return topic_of(name, type);
+  }
+
+ private:
+  Participant() = default;
+  eprosima::fastdds::dds::Topic* topic_of(const std::string& name,
+                                          eprosima::fastdds::dds::TypeSupport type);
+
+  eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
+  eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
+  eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
+  int domain_ = 0;
+  std::mutex mutex_;
+  std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
+};
+
+}  // namespace flatsight::dds

@@ -1,0 +1,102 @@
+#include "flatsight/dds/participant.hpp"
+
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+namespace flatsight::dds {
+
+using namespace eprosima::fastdds::dds;
+
+int resolve_domain(int requested) {
+  int domain = requested;
+  if (domain < 0) {
+    const char* env = std::getenv("FLATSIGHT_DOMAIN");
+    domain = 0;
+    if (env != nullptr && *env != '\0') {
+      char* end = nullptr;
+      const long value = std::strtol(env, &end, 10);
+      domain = (*end == '\0') ? static_cast<int>(value) : -1;
+    }
+  }
+  // Fast DDS maps domains to UDP ports; above 232 the ports overflow.
+  if (domain < 0 || domain > 232) return -1;
+  return domain;
+}
+
+std::unique_ptr<Participant> Participant::create(const ParticipantOptions& options,
+                                                 std::string* error) {
+  auto fail = [error](const std::string& message) {
+    if (error != nullptr) *error = message;
+    return std::unique_ptr<Participant>();
+  };
+  const int domain = resolve_domain(options.domain);
+  if (domain < 0) return fail("DDS domain: expected an integer in [0, 232] (--domain or FLATSIGHT_DOMAIN)");
+
+  std::string file = options.profiles_file;
+  if (file.empty()) {
+    const char* env = std::getenv("FLATSIGHT_DDS_PROFILES");
+    if (env != nullptr) file = env;
+  }
+  DomainParticipantFactory* factory = DomainParticipantFactory::get_instance();
+  if (!file.empty()) {
+    if (!std::filesystem::is_regular_file(file)) {
+      return fail(file + ": Fast DDS profile file not found");
+    }
+    if (factory->load_XML_profiles_file(file) != ReturnCode_t::RETCODE_OK) {
+      return fail(file + ": not a valid Fast DDS XML profile file (see Fast DDS messages above)");
+    }
+  }
+
+  std::unique_ptr<Participant> self(new Participant());
+  self->domain_ = domain;
+  DomainParticipantQos qos = PARTICIPANT_QOS_DEFAULT;
+  if (!file.empty()) {
+    if (!options.profile.empty()) {
+      if (factory->get_participant_qos_from_profile(options.profile, qos) != ReturnCode_t::RETCODE_OK) {
+        return fail(file + ": no participant profile named '" + options.profile + "'");
+      }
+    } else {
+      factory->get_default_participant_qos(qos);
+    }
+  }
+  qos.name(options.name);
+  self->participant_ = factory->create_participant(
+      domain, qos, options.listener,
+      options.listener != nullptr ? StatusMask::all() : StatusMask::none());
+  if (self->participant_ == nullptr) {
+    return fail("cannot create a DDS participant on domain " + std::to_string(domain) +
+                (file.empty() ? std::string() : " with profiles from " + file));
+  }
+  self->publisher_ = self->participant_->create_publisher(PUBLISHER_QOS_DEFAULT);
+  self->subscriber_ = self->participant_->create_subscriber(SUBSCRIBER_QOS_DEFAULT);
+  if (self->publisher_ == nullptr || self->subscriber_ == nullptr) {
+    return fail("cannot create the DDS publisher/subscriber");
+  }
+  return self;
+}
+
+Topic* Participant::topic_of(const std::string& name, TypeSupport type) {
+  std::lock_guard lock(mutex_);
+  auto found = topics_.find(name);
+  if (found != topics_.end()) return found->second;
+  if (participant_->find_type(type.get_type_name()).empty()) {
+    if (type.register_type(participant_) != ReturnCode_t::RETCODE_OK) return nullptr;
+  }
+  Topic* topic = participant_->create_topic(name, type.get_type_name(), TOPIC_QOS_DEFAULT);
+  if (topic != nullptr) topics_.emplace(name, topic);
+  return topic;
+}
+
+Participant::~Participant() {
+  if (participant_ == nullptr) return;
+  // Writers and readers belong to their owners, who delete them first; what remains is ours.
+  participant_->delete_contained_entities();
+  DomainParticipantFactory::get_instance()->delete_participant(participant_);
+}
+
+}  // namespace flatsight::dds

@@ -1,0 +1,85 @@
+#include "flatsight/dds/topics.hpp"
+
+#include <fastdds/dds/core/policy/QosPolicies.hpp>
+
+namespace flatsight::dds {
+
+using namespace eprosima::fastdds::dds;
+
+TopicQos qos_of(const std::string& name) {
+  if (name == kFramesTopic) return TopicQos::kFrames;
+  if (name == kSpeedTopic) return TopicQos::kSpeed;
+  if (name == kStripProfilesTopic) return TopicQos::kStream;
+  if (name == kFlatnessProfilesTopic || name == kStripEventsTopic) return TopicQos::kLatched;
+  if (name == kRecorderCommandTopic) return TopicQos::kCommand;
+  if (name == kRecorderStatusTopic) return TopicQos::kStatus;
+  if (name == kHealthTopic) return TopicQos::kHealth;
+  return TopicQos::kStream;
+}
+
+namespace {
+
+struct Common {
+  ReliabilityQosPolicyKind reliability;
+  DurabilityQosPolicyKind durability;
+  int depth;
+};
+
+Common common_of(TopicQos kind) {
+  switch (kind) {
+    case TopicQos::kFrames: return {BEST_EFFORT_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 4};
+    case TopicQos::kSpeed: return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 50};
+    case TopicQos::kStream: return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 32};
+    case TopicQos::kLatched: return {RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 64};
+    case TopicQos::kCommand: return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 16};
+    case TopicQos::kStatus: return {RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 1};
+    case TopicQos::kHealth: return {BEST_EFFORT_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 8};
+  }
+  return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 32};
+}
+
+}  // namespace
+
+DataWriterQos writer_qos(TopicQos kind) {
+  DataWriterQos qos = DATAWRITER_QOS_DEFAULT;
+  const Common c = common_of(kind);
+  qos.reliability().kind = c.reliability;
+  qos.durability().kind = c.durability;
+  qos.history().kind = KEEP_LAST_HISTORY_QOS;
+  qos.history().depth = c.depth;
+  if (kind == TopicQos::kFrames) {
+    // Frames are up to 8 MiB: fragmented asynchronously over UDP, through data sharing on one
+    // host when the type allows it.
+    qos.publish_mode().kind = ASYNCHRONOUS_PUBLISH_MODE;
+    qos.data_sharing().automatic();
+    qos.endpoint().history_memory_policy =
+        eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  }
+  if (kind == TopicQos::kHealth) {
+    qos.liveliness().kind = AUTOMATIC_LIVELINESS_QOS;
+    qos.liveliness().lease_duration = eprosima::fastrtps::Duration_t(3, 0);
+    qos.liveliness().announcement_period = eprosima::fastrtps::Duration_t(1, 0);
+  }
+  return qos;
+}
+
+DataReaderQos reader_qos(TopicQos kind) {
+  DataReaderQos qos = DATAREADER_QOS_DEFAULT;
+  const Common c = common_of(kind);
+  qos.reliability().kind = c.reliability;
+  qos.durability().kind = c.durability;
+  qos.history().kind = KEEP_LAST_HISTORY_QOS;
+  qos.history().depth = c.depth;
+  if (kind == TopicQos::kFrames) {
+    qos.data_sharing().automatic();
+    qos.endpoint().history_memory_policy =
+        eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  }
+  if (kind == TopicQos::kHealth) {
+    qos.liveliness().kind = AUTOMATIC_LIVELINESS_QOS;
+    qos.liveliness().lease_duration = eprosima::fastrtps::Duration_t(3, 0);
+  }
+  return qos;
+}
+
+}  // namespace flatsight::dds

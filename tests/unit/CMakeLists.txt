@@ -1,0 +1,5 @@
+add_subdirectory(common)
+add_subdirectory(geometry)
+add_subdirectory(sim)
+add_subdirectory(stripe)
+add_subdirectory(flatness)

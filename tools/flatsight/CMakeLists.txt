@@ -1,0 +1,12 @@
+add_executable(flatsight
+  main.cpp
+  dds_options.cpp
+  verb_topics.cpp
+  verb_echo.cpp
+  verb_health.cpp)
+target_include_directories(flatsight PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(flatsight PRIVATE
+  flatsight::dds
+  flatsight::common
+  CLI11::CLI11)
+flatsight_set_warnings(flatsight)

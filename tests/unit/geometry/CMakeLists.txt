@@ -3,3 +3,12 @@ flatsight_add_test(NAME unit_geometry_camera_model SOURCES camera_model_test.cpp
 flatsight_add_test(NAME unit_geometry_laser_lut SOURCES laser_lut_test.cpp LIBS flatsight::geometry)
 flatsight_add_test(NAME unit_geometry_calibration_file SOURCES calibration_file_test.cpp
                    LIBS flatsight::geometry)
+
+# The calibration-target renderer lives in libs/sim (flatsight::sim); until that target compiles
+# it, the geometry tests that need it build the one source file themselves.
+set(FLATSIGHT_CALIBRATION_TARGETS_SRC ${CMAKE_CURRENT_SOURCE_DIR}/../../../libs/sim/src/calibration_targets.cpp)
+set(FLATSIGHT_CALIBRATION_TARGETS_INC ${CMAKE_CURRENT_SOURCE_DIR}/../../../libs/sim/include)
+flatsight_add_test(NAME unit_geometry_calibration_targets
+                   SOURCES calibration_targets_test.cpp ${FLATSIGHT_CALIBRATION_TARGETS_SRC}
+                   LIBS flatsight::geometry opencv_imgproc opencv_calib3d opencv_imgcodecs)
+target_include_directories(unit_geometry_calibration_targets PRIVATE ${FLATSIGHT_CALIBRATION_TARGETS_INC})

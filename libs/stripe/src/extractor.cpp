@@ -1,0 +1,653 @@
+#include "flatsight/stripe/extractor.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <limits>
+
+#include <opencv2/core.hpp>
+
+#include "flatsight/stripe/akima.hpp"
+#include "flatsight/stripe/linking.hpp"
+#include "peak.hpp"
+
+namespace flatsight::stripe {
+
+using detail::Peak;
+using detail::PeakConfig;
+
+struct StripeExtractor::Workspace {
+  // Global search area per column: rows [top, bottom]; top > bottom when the column is not searched.
+  std::vector<std::uint16_t> top, bottom;
+  std::vector<std::uint8_t> max8;
+  std::vector<std::uint16_t> max16;
+  std::vector<std::uint16_t> arg;
+  // Significant peaks of the global area, in column order.
+  std::vector<int> pc;
+  std::vector<float> pr;
+  std::vector<PeakSpan> spans;
+  std::vector<char> keep;
+  std::vector<int> kept;  // indices of kept spans
+  // Measured columns after linking (column order), for gap filling.
+  std::vector<int> mc;
+  std::vector<float> mr;
+  std::vector<double> kx, ky;
+  std::vector<int> accepted_c;
+  std::vector<float> accepted_r;
+  AkimaSpline spline;
+};
+
+namespace {
+
+constexpr std::uint16_t kEmptyTop = std::numeric_limits<std::uint16_t>::max();
+
+// Least-squares slope of rows over columns of the points [i0, i1] of (c, r).
+double ls_slope(const int* c, const float* r, int i0, int i1) {
+  const int n = i1 - i0 + 1;
+  if (n < 2) return 0.0;
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (int i = i0; i <= i1; ++i) {
+    sx += c[i];
+    sy += r[i];
+    sxx += static_cast<double>(c[i]) * c[i];
+    sxy += static_cast<double>(c[i]) * r[i];
+  }
+  const double den = n * sxx - sx * sx;
+  return den > 0 ? (n * sxy - sx * sy) / den : 0.0;
+}
+
+// Cubic Hermite between (x0, y0, m0) and (x1, y1, m1).
+struct Hermite {
+  double x0, y0, m0, x1, y1, m1;
+  [[nodiscard]] double operator()(double x) const {
+    const double h = x1 - x0;
+    if (h <= 0) return y0;
+    const double t = (x - x0) / h, t2 = t * t, t3 = t2 * t;
+    return (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0 + (-2 * t3 + 3 * t2) * y1 +
+           (t3 - t2) * h * m1;
+  }
+};
+
+// Hermite across a gap from the points ending at index j (left) to those starting at j+1
+// (right); slopes from up to 8 neighbouring points within 16 columns on each side.
+Hermite bridge(const int* c, const float* r, int n, int j) {
+  int l0 = j;
+  while (l0 > 0 && j - l0 < 8 && c[j] - c[l0 - 1] <= 16) --l0;
+  int r1 = j + 1;
+  while (r1 + 1 < n && r1 - (j + 1) < 8 && c[r1 + 1] - c[j + 1] <= 16) ++r1;
+  const double ml = ls_slope(c, r, l0, j);
+  const double mr = ls_slope(c, r, j + 1, r1);
+  return {static_cast<double>(c[j]), r[j], ml, static_cast<double>(c[j + 1]), r[j + 1], mr};
+}
+
+// Row-major maximum per column over the area: reads each row once, contiguous in memory.
+template <typename T, typename M>
+void area_argmax(const cv::Mat& img, int c0, int c1, int r0, int r1, const std::uint16_t* top,
+                 const std::uint16_t* bottom, M* maxv, std::uint16_t* arg) {
+  for (int c = c0; c <= c1; ++c) {
+    maxv[c] = 0;
+    arg[c] = top[c];
+  }
+  for (int r = r0; r <= r1; ++r) {
+    const T* p = img.ptr<T>(r);
+    const auto rr = static_cast<std::uint16_t>(r);
+    for (int c = c0; c <= c1; ++c) {
+      const M v = static_cast<M>(p[c]);
+      const bool upd = (v > maxv[c]) & (rr >= top[c]) & (rr <= bottom[c]);
+      maxv[c] = upd ? v : maxv[c];
+      arg[c] = upd ? rr : arg[c];
+    }
+  }
+}
+
+template <typename T>
+class Run {
+ public:
+  Run(const cv::Mat& img, const ExtractionParams& p, StripeExtractor::Workspace& ws,
+      ExtractionResult& res)
+      : img_(img), p_(p), ws_(ws), res_(res), w_(img.cols), h_(img.rows) {
+    const double white = p.white_level > 0 ? p.white_level
+                                           : static_cast<double>(std::numeric_limits<T>::max());
+    cfg_ = PeakConfig::from(p, white);
+  }
+
+  void operator()() {
+    auto& d = res_.diagnostics;
+    ws_.top.assign(static_cast<std::size_t>(w_), kEmptyTop);
+    ws_.bottom.assign(static_cast<std::size_t>(w_), 0);
+    if (p_.roll_path) {
+      local_search();
+      if (res_.roll_right_begin - res_.roll_left_end - 1 <= 2 * p_.strip_limit_margin_px) {
+        finish_status();
+        return;
+      }
+      global_area();
+    } else {
+      for (int c = 0; c < w_; ++c) {
+        ws_.top[c] = 0;
+        ws_.bottom[c] = static_cast<std::uint16_t>(h_ - 1);
+      }
+    }
+    // Area bounds.
+    int c0 = w_, c1 = -1, r0 = h_, r1 = -1;
+    for (int c = 0; c < w_; ++c) {
+      if (ws_.top[c] > ws_.bottom[c]) continue;
+      c0 = std::min(c0, c);
+      c1 = std::max(c1, c);
+      r0 = std::min<int>(r0, ws_.top[c]);
+      r1 = std::max<int>(r1, ws_.bottom[c]);
+      res_.global_top[c] = ws_.top[c];
+      res_.global_bottom[c] = ws_.bottom[c];
+      d.pixels_read += ws_.bottom[c] - ws_.top[c] + 1;
+    }
+    if (c1 < c0) {
+      finish_status();
+      return;
+    }
+    detect_global(c0, c1, r0, r1);
+    link();
+    fill_gaps();
+    finish_status();
+  }
+
+ private:
+  // ---- Step 3: local search along the roll path from both sides -----------------------------
+  void local_search() {
+    const RollPath& rp = *p_.roll_path;
+    auto& d = res_.diagnostics;
+    // From the left.
+    int last = -1;
+    double offset = 0.0;
+    int misses = 0;
+    for (int c = 0; c < w_; ++c) {
+      if (!local_step(rp, c, last, offset, misses, +1)) break;
+    }
+    res_.roll_left_end = last;
+    // From the right, never crossing the left search.
+    last = -1;
+    offset = 0.0;
+    misses = 0;
+    for (int c = w_ - 1; c > res_.roll_left_end; --c) {
+      if (!local_step(rp, c, last, offset, misses, -1)) break;
+    }
+    res_.roll_right_begin = last >= 0 ? last : w_;
+    if (res_.roll_left_end == w_ - 1) res_.roll_right_begin = w_;
+    (void)d;
+  }
+
+  // One column of the local search; returns false when the search ends.
+  bool local_step(const RollPath& rp, int c, int& last, double& offset, int& misses, int dir) {
+    auto& d = res_.diagnostics;
+    const int dist = last < 0 ? 1 : std::abs(c - last);
+    const double half = std::min<double>(p_.roll_search_max_half_px,
+                                         p_.roll_search_half_px + p_.roll_search_growth * (dist - 1));
+    const double expect = rp.row_at(c);
+    const double pred = expect + offset;
+    const int a = static_cast<int>(std::floor(pred - half));
+    const int b = static_cast<int>(std::ceil(pred + half));
+    const int ac = std::max(a, 0), bc = std::min(b, h_ - 1);
+    if (ac <= bc) {
+      res_.local_top[c] = ac;
+      res_.local_bottom[c] = bc;
+    }
+    ++d.columns_searched;
+    const Peak pk = detail::detect_in_column<T>(img_, c, a, b, cfg_, d.pixels_read);
+    const bool on_roll = pk.significant && std::abs(pk.row - expect) <= p_.roll_tolerance_px;
+    if (!on_roll) {
+      return ++misses <= p_.roll_max_gap_columns;
+    }
+    ++d.columns_found;
+    res_.points[c] = {pk.row, PointState::kMeasured, PointRegion::kRollPath};
+    ++d.columns_measured;
+    if (last >= 0 && std::abs(c - last) > 1) {
+      // Bridge a short roll-path gap along the quadratic, offsets interpolated.
+      const double off_last = res_.points[last].row - rp.row_at(last);
+      const double off_now = pk.row - expect;
+      for (int g = last + dir; g != c; g += dir) {
+        const double t = static_cast<double>(g - last) / (c - last);
+        const double row = rp.row_at(g) + off_last + t * (off_now - off_last);
+        res_.points[g] = {static_cast<float>(row), PointState::kFilled, PointRegion::kRollPath};
+        ++d.columns_filled;
+      }
+      ++d.gaps_filled;
+    }
+    offset = 0.5 * offset + 0.5 * (pk.row - expect);
+    last = c;
+    misses = 0;
+    return true;
+  }
+
+  // ---- Step 4: the global search area -------------------------------------------------------
+  void global_area() {
+    const RollPath& rp = *p_.roll_path;
+    const int c_begin = res_.roll_left_end + 1 + p_.strip_limit_margin_px;
+    const int c_end = res_.roll_right_begin - 1 - p_.strip_limit_margin_px;
+    // Laser fan: half-planes through the limits on the roll path and the focus.
+    struct Line {
+      bool use = false;
+      double ax = 0, ay = 0, dx = 0, dy = 0, sign = 1;
+    } lines[2];
+    if (p_.laser_focus_px) {
+      const ImagePoint f = *p_.laser_focus_px;
+      const double xl = res_.roll_left_end + 0.5, xr = res_.roll_right_begin - 0.5;
+      const double qx = 0.5 * (xl + xr), qy = rp.row_at(qx) - 1.0;
+      if (f.y < qy) {
+        const double xs[2] = {xl, xr};
+        for (int k = 0; k < 2; ++k) {
+          Line& l = lines[k];
+          l.ax = xs[k];
+          l.ay = rp.row_at(xs[k]);
+          l.dx = f.x - l.ax;
+          l.dy = f.y - l.ay;
+          const double s = l.dx * (qy - l.ay) - l.dy * (qx - l.ax);
+          l.use = std::abs(s) > 1e-9;
+          l.sign = s > 0 ? 1.0 : -1.0;
+        }
+      }
+    }
+    for (int c = std::max(c_begin, 0); c <= std::min(c_end, w_ - 1); ++c) {
+      const double yr = rp.row_at(c);
+      double top = std::ceil(yr - p_.strip_max_height_px);
+      double bot = std::floor(yr + p_.strip_below_px);
+      for (const Line& l : lines) {
+        if (!l.use) continue;
+        // Inside: sign * (dx*(r - ay) - dy*(c - ax)) >= 0.
+        const double a = l.sign * l.dx;
+        const double rhs = l.sign * l.dy * (c - l.ax);
+        if (std::abs(a) < 1e-12) {
+          if (-rhs < 0) top = bot + 1;  // vertical line, column outside
+        } else if (a > 0) {
+          top = std::max(top, std::ceil(l.ay + rhs / a));
+        } else {
+          bot = std::min(bot, std::floor(l.ay + rhs / a));
+        }
+      }
+      top = std::max(top, 0.0);
+      bot = std::min(bot, static_cast<double>(h_ - 1));
+      if (top > bot) continue;
+      ws_.top[c] = static_cast<std::uint16_t>(top);
+      ws_.bottom[c] = static_cast<std::uint16_t>(bot);
+    }
+  }
+
+  // ---- Peak detection in the global area ---------------------------------------------------
+  void detect_global(int c0, int c1, int r0, int r1) {
+    auto& d = res_.diagnostics;
+    ws_.arg.resize(static_cast<std::size_t>(w_));
+    ws_.pc.clear();
+    ws_.pr.clear();
+    auto evaluate = [&](int c, double peak) {
+      ++d.columns_searched;
+      const Peak pk = detail::evaluate_peak<T>(img_, c, ws_.arg[c], peak, cfg_, d.pixels_read);
+      if (pk.significant) {
+        ws_.pc.push_back(c);
+        ws_.pr.push_back(pk.row);
+      }
+    };
+    if constexpr (sizeof(T) == 1) {
+      ws_.max8.resize(static_cast<std::size_t>(w_));
+      area_argmax<T, std::uint8_t>(img_, c0, c1, r0, r1, ws_.top.data(), ws_.bottom.data(),
+                                   ws_.max8.data(), ws_.arg.data());
+      for (int c = c0; c <= c1; ++c)
+        if (ws_.top[c] <= ws_.bottom[c]) evaluate(c, ws_.max8[c]);
+    } else {
+      ws_.max16.resize(static_cast<std::size_t>(w_));
+      area_argmax<T, std::uint16_t>(img_, c0, c1, r0, r1, ws_.top.data(), ws_.bottom.data(),
+                                    ws_.max16.data(), ws_.arg.data());
+      for (int c = c0; c <= c1; ++c)
+        if (ws_.top[c] <= ws_.bottom[c]) evaluate(c, ws_.max16[c]);
+    }
+    d.columns_found += static_cast<int>(ws_.pc.size());
+  }
+
+  // ---- Step 5: split, remove short splines and islands ---------------------------------------
+  void link() {
+    auto& d = res_.diagnostics;
+    const int n = static_cast<int>(ws_.pc.size());
+    split_peaks(ws_.pc.data(), ws_.pr.data(), n, p_.link_epsilon_px, p_.link_knot_spacing, ws_.spans);
+    const int ns = static_cast<int>(ws_.spans.size());
+    d.splines_found = ns;
+    ws_.keep.assign(static_cast<std::size_t>(ns), 0);
+    for (int i = 0; i < ns; ++i) ws_.keep[i] = ws_.spans[i].size() >= p_.min_spline_points;
+    if (p_.remove_islands) remove_islands();
+    ws_.kept.clear();
+    double sum_sq = 0.0;
+    int count = 0;
+    for (int i = 0; i < ns; ++i) {
+      if (!ws_.keep[i]) continue;
+      ws_.kept.push_back(i);
+      sum_sq += ws_.spans[i].sum_sq_px2;
+      count += ws_.spans[i].size();
+    }
+    d.splines_kept = static_cast<int>(ws_.kept.size());
+    d.splines_removed = ns - d.splines_kept;
+    d.residual_rms_px = count > 0 ? std::sqrt(sum_sq / count) : 0.0;
+    ws_.mc.clear();
+    ws_.mr.clear();
+    for (const int i : ws_.kept) {
+      for (int k = ws_.spans[i].first; k <= ws_.spans[i].last; ++k) {
+        ws_.mc.push_back(ws_.pc[k]);
+        ws_.mr.push_back(ws_.pr[k]);
+      }
+    }
+  }
+
+  void remove_islands() {
+    const int ns = static_cast<int>(ws_.spans.size());
+    const int* c = ws_.pc.data();
+    const float* r = ws_.pr.data();
+    bool changed = true;
+    while (changed) {
+      changed = false;
+      ws_.kept.clear();
+      for (int i = 0; i < ns; ++i)
+        if (ws_.keep[i]) ws_.kept.push_back(i);
+      for (std::size_t k = 1; k + 1 < ws_.kept.size(); ++k) {
+        const PeakSpan& l = ws_.spans[ws_.kept[k - 1]];
+        const PeakSpan& s = ws_.spans[ws_.kept[k]];
+        const PeakSpan& rt = ws_.spans[ws_.kept[k + 1]];
+        if (s.size() >= std::min(l.size(), rt.size())) continue;
+        const int gap = c[rt.first] - c[l.last] - 1;
+        if (gap > p_.max_gap_columns || std::abs(r[rt.first] - r[l.last]) > p_.max_gap_jump_px) continue;
+        // Predict across the island from the neighbours' ends.
+        const double ml = ls_slope(c, r, std::max(l.first, l.last - 8), l.last);
+        const double mr = ls_slope(c, r, rt.first, std::min(rt.last, rt.first + 8));
+        const Hermite hm{static_cast<double>(c[l.last]), r[l.last], ml,
+                         static_cast<double>(c[rt.first]), r[rt.first], mr};
+        const double tol = 2.0 * p_.link_epsilon_px;
+        if (std::abs(r[s.first] - hm(c[s.first])) > tol && std::abs(r[s.last] - hm(c[s.last])) > tol) {
+          ws_.keep[ws_.kept[k]] = 0;
+          changed = true;
+          break;
+        }
+      }
+    }
+  }
+
+  // ---- Step 5, stage 3: fill the gaps between kept points ---------------------------------
+  void fill_gaps() {
+    auto& d = res_.diagnostics;
+    const int n = static_cast<int>(ws_.mc.size());
+    const int* mc = ws_.mc.data();
+    const float* mr = ws_.mr.data();
+    const double eps = p_.link_epsilon_px;
+    for (int j = 0; j < n; ++j) {
+      res_.points[mc[j]] = {mr[j], PointState::kMeasured, PointRegion::kSurface};
+    }
+    d.columns_measured += n;
+    for (int j = 0; j + 1 < n; ++j) {
+      const int gap = mc[j + 1] - mc[j] - 1;
+      if (gap <= 0 || gap > p_.max_gap_columns) continue;
+      if (std::abs(mr[j + 1] - mr[j]) > p_.max_gap_jump_px) continue;
+      const Hermite pred = bridge(mc, mr, n, j);
+      // Re-detect in a narrow band around the prediction: the stripe may be under a removed
+      // streak or reflection, or weak but present.
+      ws_.accepted_c.clear();
+      ws_.accepted_r.clear();
+      for (int c = mc[j] + 1; c < mc[j + 1]; ++c) {
+        const double y = pred(c);
+        int a = static_cast<int>(std::floor(y - eps));
+        int b = static_cast<int>(std::ceil(y + eps));
+        if (ws_.top[c] <= ws_.bottom[c]) {
+          a = std::max<int>(a, ws_.top[c]);
+          b = std::min<int>(b, ws_.bottom[c]);
+        }
+        if (a > b) continue;
+        const Peak pk = detail::detect_in_column<T>(img_, c, a, b, cfg_, d.pixels_read);
+        if (pk.significant && std::abs(pk.row - y) <= eps) {
+          ws_.accepted_c.push_back(c);
+          ws_.accepted_r.push_back(pk.row);
+        }
+      }
+      // A new spline through the neighbours' ends and the agreeing points; interpolate the rest.
+      ws_.kx.clear();
+      ws_.ky.clear();
+      for (int k = std::max(0, j - 8); k <= j; k += 4) {
+        if (mc[j] - mc[k] > 16) continue;
+        ws_.kx.push_back(mc[k]);
+        ws_.ky.push_back(mr[k]);
+      }
+      if (ws_.kx.empty() || ws_.kx.back() != mc[j]) {
+        ws_.kx.push_back(mc[j]);
+        ws_.ky.push_back(mr[j]);
+      }
+      for (std::size_t k = 0; k < ws_.accepted_c.size(); ++k) {
+        ws_.kx.push_back(ws_.accepted_c[k]);
+        ws_.ky.push_back(ws_.accepted_r[k]);
+        res_.points[ws_.accepted_c[k]] = {ws_.accepted_r[k], PointState::kMeasured, PointRegion::kSurface};
+        ++d.columns_measured;
+      }
+      for (int k = j + 1; k < n && k <= j + 9; k += 4) {
+        if (mc[k] - mc[j + 1] > 16) break;
+        ws_.kx.push_back(mc[k]);
+        ws_.ky.push_back(mr[k]);
+      }
+      // Knots must be strictly increasing (they are: columns are sorted and distinct).
+      if (!ws_.spline.fit(ws_.kx, ws_.ky)) continue;
+      bool any = false;
+      for (int c = mc[j] + 1; c < mc[j + 1]; ++c) {
+        if (res_.points[c].state != PointState::kNone) continue;
+        res_.points[c] = {static_cast<float>(ws_.spline(c)), PointState::kFilled, PointRegion::kSurface};
+        ++d.columns_filled;
+        any = true;
+      }
+      if (any || !ws_.accepted_c.empty()) ++d.gaps_filled;
+    }
+  }
+
+  void finish_status() {
+    int first = -1, last = -1;
+    bool roll = false;
+    for (int c = 0; c < w_; ++c) {
+      const StripePoint& pt = res_.points[c];
+      if (pt.state == PointState::kNone) continue;
+      if (pt.region == PointRegion::kSurface) {
+        if (first < 0) first = c;
+        last = c;
+      } else {
+        roll = true;
+      }
+    }
+    res_.surface_first_column = first;
+    res_.surface_last_column = last;
+    res_.status = first >= 0 ? ExtractionStatus::kOk
+                             : (roll ? ExtractionStatus::kNoStrip : ExtractionStatus::kNoStripe);
+  }
+
+  const cv::Mat& img_;
+  const ExtractionParams& p_;
+  StripeExtractor::Workspace& ws_;
+  ExtractionResult& res_;
+  PeakConfig cfg_;
+  int w_, h_;
+};
+
+void reset_result(ExtractionResult& res, int w, int h) {
+  res.status = ExtractionStatus::kNoStripe;
+  res.message.clear();
+  res.width = w;
+  res.height = h;
+  res.points.assign(static_cast<std::size_t>(w), StripePoint{});
+  res.roll_left_end = -1;
+  res.roll_right_begin = -1;
+  res.surface_first_column = -1;
+  res.surface_last_column = -1;
+  res.local_top.assign(static_cast<std::size_t>(w), -1);
+  res.local_bottom.assign(static_cast<std::size_t>(w), -1);
+  res.global_top.assign(static_cast<std::size_t>(w), -1);
+  res.global_bottom.assign(static_cast<std::size_t>(w), -1);
+  res.diagnostics = {};
+}
+
+}  // namespace
+
+StripeExtractor::StripeExtractor(ExtractionParams params)
+    : params_(std::move(params)), ws_(std::make_unique<Workspace>()) {
+  params_ok_ = params_.validate(&params_error_);
+}
+
+StripeExtractor::~StripeExtractor() = default;
+StripeExtractor::StripeExtractor(StripeExtractor&&) noexcept = default;
+StripeExtractor& StripeExtractor::operator=(StripeExtractor&&) noexcept = default;
+
+bool StripeExtractor::set_params(const ExtractionParams& params, std::string* error) {
+  std::string why;
+  if (!params.validate(&why)) {
+    if (error) *error = why;
+    return false;
+  }
+  params_ = params;
+  params_ok_ = true;
+  params_error_.clear();
+  return true;
+}
+
+void StripeExtractor::extract(const cv::Mat& image, ExtractionResult& result) noexcept {
+  try {
+    result.message.clear();
+    if (!params_ok_) {
+      reset_result(result, 0, 0);
+      result.status = ExtractionStatus::kBadParams;
+      result.message = params_error_;
+      return;
+    }
+    if (image.empty() || image.dims != 2 || (image.type() != CV_8UC1 && image.type() != CV_16UC1)) {
+      reset_result(result, 0, 0);
+      result.status = ExtractionStatus::kBadImage;
+      result.message = "expected a non-empty CV_8UC1 or CV_16UC1 image";
+      return;
+    }
+    if (image.rows > 65535) {
+      reset_result(result, 0, 0);
+      result.status = ExtractionStatus::kBadImage;
+      result.message = "image has more than 65535 rows";
+      return;
+    }
+    reset_result(result, image.cols, image.rows);
+    if (image.type() == CV_8UC1) {
+      Run<std::uint8_t>(image, params_, *ws_, result)();
+    } else {
+      Run<std::uint16_t>(image, params_, *ws_, result)();
+    }
+  } catch (const std::exception& e) {
+    result.status = ExtractionStatus::kInternalError;
+    try {
+      result.message = e.what();
+    } catch (...) {
+    }
+  } catch (...) {
+    result.status = ExtractionStatus::kInternalError;
+  }
+}
+
+ExtractionResult StripeExtractor::extract(const cv::Mat& image) noexcept {
+  ExtractionResult result;
+  extract(image, result);
+  return result;
+}
+
+ExtractionResult extract_stripe(const cv::Mat& image, const ExtractionParams& params) noexcept {
+  try {
+    StripeExtractor ex(params);
+    return ex.extract(image);
+  } catch (...) {
+    ExtractionResult r;
+    r.status = ExtractionStatus::kInternalError;
+    return r;
+  }
+}
+
+RollPathFit fit_roll_path(const std::vector<cv::Mat>& frames, const ExtractionParams& params) noexcept {
+  RollPathFit out;
+  try {
+    ExtractionParams p = params;
+    p.roll_path.reset();
+    StripeExtractor ex(p);
+    std::vector<double> xs, ys;
+    int width = 0;
+    ExtractionResult r;
+    for (const cv::Mat& f : frames) {
+      ex.extract(f, r);
+      if (r.status == ExtractionStatus::kBadImage || r.status == ExtractionStatus::kBadParams ||
+          r.status == ExtractionStatus::kInternalError) {
+        out.message = "frame not usable: " + r.message;
+        return out;
+      }
+      width = std::max(width, r.width);
+      for (int c = 0; c < r.width; ++c) {
+        if (r.points[c].state != PointState::kMeasured) continue;
+        xs.push_back(c);
+        ys.push_back(r.points[c].row);
+      }
+    }
+    if (width == 0 || static_cast<int>(xs.size()) * 3 < width) {
+      out.message = "the stripe was measured in fewer than a third of the columns";
+      return out;
+    }
+    // Least squares in a normalised abscissa u = (x - h) / h for conditioning.
+    const double h = 0.5 * width;
+    std::vector<char> use(xs.size(), 1);
+    double q[3] = {0, 0, 0};
+    for (int iter = 0; iter < 4; ++iter) {
+      cv::Matx33d ata = cv::Matx33d::zeros();
+      cv::Vec3d atb(0, 0, 0);
+      int n = 0;
+      for (std::size_t i = 0; i < xs.size(); ++i) {
+        if (!use[i]) continue;
+        const double u = (xs[i] - h) / h;
+        const double v[3] = {1.0, u, u * u};
+        for (int a = 0; a < 3; ++a) {
+          atb[a] += v[a] * ys[i];
+          for (int b = 0; b < 3; ++b) ata(a, b) += v[a] * v[b];
+        }
+        ++n;
+      }
+      if (n < 3) {
+        out.message = "too few points left for the quadratic";
+        return out;
+      }
+      cv::Vec3d sol;
+      if (!cv::solve(ata, atb, sol, cv::DECOMP_CHOLESKY)) {
+        out.message = "the quadratic fit is singular";
+        return out;
+      }
+      q[0] = sol[0];
+      q[1] = sol[1];
+      q[2] = sol[2];
+      double ss = 0.0, mx = 0.0;
+      for (std::size_t i = 0; i < xs.size(); ++i) {
+        if (!use[i]) continue;
+        const double u = (xs[i] - h) / h;
+        const double e = ys[i] - (q[0] + q[1] * u + q[2] * u * u);
+        ss += e * e;
+        mx = std::max(mx, std::abs(e));
+      }
+      out.rms_px = std::sqrt(ss / n);
+      out.max_abs_px = mx;
+      out.columns_used = n;
+      const double lim = std::max(3.0 * out.rms_px, 0.5);
+      bool dropped = false;
+      for (std::size_t i = 0; i < xs.size(); ++i) {
+        const double u = (xs[i] - h) / h;
+        const double e = ys[i] - (q[0] + q[1] * u + q[2] * u * u);
+        const char keep = std::abs(e) <= lim ? 1 : 0;
+        if (keep != use[i]) dropped = true;
+        use[i] = keep;
+      }
+      if (!dropped) break;
+    }
+    out.roll_path.a = q[2] / (h * h);
+    out.roll_path.b = q[1] / h - 2.0 * q[2] / h;
+    out.roll_path.c = q[0] - q[1] + q[2];
+    out.ok = true;
+  } catch (const std::exception& e) {
+    out.ok = false;
+    out.message = e.what();
+  } catch (...) {
+    out.ok = false;
+    out.message = "unknown error";
+  }
+  return out;
+}
+
+}  // namespace flatsight::stripe

@@ -1,0 +1,155 @@
+// Per-column peak detection (reference paper 4.2, peak detection), shared by the method and the
+// roll-path fit. Internal header.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include <opencv2/core/mat.hpp>
+
+#include "flatsight/stripe/params.hpp"
+
+namespace flatsight::stripe::detail {
+
+/// Thresholds of peak detection in grey levels of the frame being processed.
+struct PeakConfig {
+  int half_window = 4;
+  int outer = 12;
+  int refine_iterations = 2;
+  double min_contrast = 12.0;  // grey levels
+  double k_sigma = 4.0;
+  double side_fraction = 0.5;
+
+  static PeakConfig from(const ExtractionParams& p, double white) {
+    PeakConfig c;
+    c.half_window = p.peak_half_window_px;
+    c.outer = p.background_outer_px;
+    c.refine_iterations = p.refine_iterations;
+    c.min_contrast = p.min_contrast * white;
+    c.k_sigma = p.min_contrast_sigma;
+    c.side_fraction = p.side_contrast_fraction;
+    return c;
+  }
+};
+
+struct Peak {
+  float row = 0.0F;
+  float contrast = 0.0F;  // peak - background, grey levels
+  bool significant = false;
+};
+
+/// Evaluates the peak of column `col` whose maximum `peak_value` is at row `arg`: background,
+/// significance, refined centre of mass. Reads rows [arg - outer, arg + outer] (clipped).
+template <typename T>
+Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, const PeakConfig& cfg,
+                   long long& pixels_read) {
+  Peak out;
+  const int rows = img.rows;
+  const std::size_t step = img.step1();
+  const T* base = img.ptr<T>(0) + col;
+  auto px = [&](int r) { return static_cast<double>(base[static_cast<std::size_t>(r) * step]); };
+  // A saturated (flat) top: centre on the middle of the plateau, not its first row.
+  {
+    int end = arg;
+    while (end + 1 < rows && end - arg < 2 * cfg.outer && px(end + 1) >= peak_value) ++end;
+    arg = (arg + end) / 2;
+  }
+
+  // Background: the two sides of the maximum, outside the centre-of-mass window.
+  double sum_a = 0.0, sum_b = 0.0, sq = 0.0;
+  int n_a = 0, n_b = 0;
+  const int a0 = std::max(0, arg - cfg.outer), a1 = arg - cfg.half_window - 1;
+  for (int r = a0; r <= a1; ++r) {
+    const double v = px(r);
+    sum_a += v;
+    sq += v * v;
+    ++n_a;
+  }
+  const int b0 = arg + cfg.half_window + 1, b1 = std::min(rows - 1, arg + cfg.outer);
+  for (int r = b0; r <= b1; ++r) {
+    const double v = px(r);
+    sum_b += v;
+    sq += v * v;
+    ++n_b;
+  }
+  pixels_read += n_a + n_b;
+  const int n = n_a + n_b;
+  if (n == 0) return out;
+  const double bg = (sum_a + sum_b) / n;
+  const double var = std::max(0.0, sq / n - bg * bg);
+  const double contrast = peak_value - bg;
+  out.contrast = static_cast<float>(contrast);
+  if (contrast < cfg.min_contrast || contrast <= 0.0) return out;
+  if (cfg.k_sigma > 0.0 && contrast < cfg.k_sigma * std::sqrt(var)) return out;
+  if (cfg.side_fraction > 0.0) {
+    const double need = cfg.side_fraction * cfg.min_contrast;
+    if (n_a > 0 && peak_value - sum_a / n_a < need) return out;
+    if (n_b > 0 && peak_value - sum_b / n_b < need) return out;
+  }
+
+  // Centre of mass of (I - background)+ in the window, then re-centred windows of the same
+  // length 2w+1 with fractional end pixels.
+  const int w = cfg.half_window;
+  double num = 0.0, den = 0.0;
+  for (int r = std::max(0, arg - w); r <= std::min(rows - 1, arg + w); ++r) {
+    const double v = px(r) - bg;
+    if (v > 0.0) {
+      num += v * r;
+      den += v;
+    }
+  }
+  pixels_read += 2 * w + 1;
+  if (den <= 0.0) return out;
+  double y = num / den;
+  for (int it = 0; it < cfg.refine_iterations; ++it) {
+    const double lo = y - w - 0.5, hi = y + w + 0.5;
+    const int r0 = std::max(0, static_cast<int>(std::floor(lo + 0.5)));
+    const int r1 = std::min(rows - 1, static_cast<int>(std::ceil(hi - 0.5)));
+    num = den = 0.0;
+    for (int r = r0; r <= r1; ++r) {
+      const double f = std::min(r + 0.5, hi) - std::max(r - 0.5, lo);
+      if (f <= 0.0) continue;
+      const double v = px(r) - bg;
+      if (v > 0.0) {
+        num += f * v * r;
+        den += f * v;
+      }
+    }
+    if (den <= 0.0) break;
+    const double y_new = num / den;
+    if (std::abs(y_new - y) < 1e-3) {
+      y = y_new;
+      break;
+    }
+    y = y_new;
+  }
+  if (std::abs(y - arg) > w) return out;  // centre of mass pulled away: not a clean peak
+  out.row = static_cast<float>(y);
+  out.significant = true;
+  return out;
+}
+
+/// Maximum of column `col` over rows [r0, r1] (clipped), then evaluate_peak().
+template <typename T>
+Peak detect_in_column(const cv::Mat& img, int col, int r0, int r1, const PeakConfig& cfg,
+                      long long& pixels_read) {
+  r0 = std::max(r0, 0);
+  r1 = std::min(r1, img.rows - 1);
+  if (r0 > r1) return {};
+  const std::size_t step = img.step1();
+  const T* p = img.ptr<T>(0) + col;
+  T best = p[static_cast<std::size_t>(r0) * step];
+  int arg = r0;
+  for (int r = r0 + 1; r <= r1; ++r) {
+    const T v = p[static_cast<std::size_t>(r) * step];
+    if (v > best) {
+      best = v;
+      arg = r;
+    }
+  }
+  pixels_read += r1 - r0 + 1;
+  return evaluate_peak<T>(img, col, arg, static_cast<double>(best), cfg, pixels_read);
+}
+
+}  // namespace flatsight::stripe::detail

@@ -1,0 +1,680 @@
+#include "flatsight/flatness/integration.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <stdexcept>
+
+namespace flatsight::flatness {
+
+namespace {
+
+bool fail(std::string* error, const char* what) {
+  if (error != nullptr) *error = what;
+  return false;
+}
+
+bool finite_positive(double v) { return std::isfinite(v) && v > 0.0; }
+
+// Length of [lo, hi] inside [a, b].
+double clip_len(double lo, double hi, double a, double b) {
+  const double l = std::max(lo, a);
+  const double h = std::min(hi, b);
+  return h > l ? h - l : 0.0;
+}
+
+constexpr double kMinAdvanceM = 1e-9;  // below this the strip has not moved (standstill)
+// Positions are sums of many small steps: a frame this close to an interval end reaches it.
+constexpr double kReachM = 1e-9;
+constexpr double kPi = 3.14159265358979323846;
+
+}  // namespace
+
+bool IntegrationParams::validate(std::string* error) const {
+  if (fibre_count < 1 || fibre_count > 1024) return fail(error, "fibre_count: expected 1..1024");
+  if (!(interval_m > 0.0 && interval_m <= 1000.0)) return fail(error, "interval_m: expected (0, 1000] m");
+  if (!(overlap >= 0.0 && overlap <= 0.95)) return fail(error, "overlap: expected a fraction in [0, 0.95]");
+  if (reference != ReferenceFibre::kShortest && reference != ReferenceFibre::kCentre &&
+      reference != ReferenceFibre::kMean)
+    return fail(error, "reference: expected shortest, centre or mean");
+  if (!finite_positive(max_gap_m)) return fail(error, "max_gap_m: expected a finite value > 0 m");
+  if (!(min_coverage >= 0.0 && min_coverage <= 1.0)) return fail(error, "min_coverage: expected [0, 1]");
+  if (!(min_valid_fibre_fraction >= 0.0 && min_valid_fibre_fraction <= 1.0))
+    return fail(error, "min_valid_fibre_fraction: expected [0, 1]");
+  if (speed_wait_ns < 0) return fail(error, "speed_wait_ns: expected >= 0");
+  if (max_speed_age_ns <= 0) return fail(error, "max_speed_age_ns: expected > 0");
+  if (!finite_positive(max_speed_mps)) return fail(error, "max_speed_mps: expected a finite value > 0");
+  if (!(wave_floor_mm >= 0.0) || !std::isfinite(wave_floor_mm))
+    return fail(error, "wave_floor_mm: expected a finite value >= 0");
+  if (max_frames_per_interval < 4) return fail(error, "max_frames_per_interval: expected >= 4");
+  return shape.validate(error);
+}
+
+// ---------------------------------------------------------------------------------------------
+// compute_profile
+
+namespace {
+
+// Wave height (peak-to-peak, mm) and wavelength (m) of one fibre's height trace. The trace's mean
+// is removed (not a fitted line: over whole wavelengths a sinusoid correlates with a ramp, and a
+// fitted slope would eat part of the wave); H = 2 sqrt(2) RMS (exact for a sinusoid and far less
+// sensitive to one bad sample than max - min); lambda from the crossings of the trace through its
+// mean, with a hysteresis of half the RMS so that noise does not add crossings: consecutive
+// crossings are half a wavelength apart.
+void wave_of_trace(const double* s, const double* h, std::size_t m, double floor_mm,
+                   double* height_mm, double* wavelength_m) {
+  *height_mm = 0.0;
+  *wavelength_m = 0.0;
+  if (m < 3) return;
+  double mh = 0.0;
+  for (std::size_t i = 0; i < m; ++i) mh += h[i];
+  mh /= static_cast<double>(m);
+  double ss = 0.0;
+  for (std::size_t i = 0; i < m; ++i) {
+    const double r = h[i] - mh;
+    ss += r * r;
+  }
+  const double rms = std::sqrt(ss / static_cast<double>(m));
+  if (!(rms > floor_mm)) return;
+  *height_mm = 2.0 * std::sqrt(2.0) * rms;
+  const double hyst = 0.5 * rms;
+  int state = 0;  // -1 below -hyst, +1 above +hyst
+  int crossings = 0;
+  double first = 0.0, last = 0.0, zero_at = s[0];
+  double prev = h[0] - mh;
+  for (std::size_t i = 0; i < m; ++i) {
+    const double r = h[i] - mh;
+    if (i > 0 && ((prev < 0.0 && r >= 0.0) || (prev > 0.0 && r <= 0.0))) {
+      const double d = r - prev;
+      zero_at = d != 0.0 ? s[i - 1] + (s[i] - s[i - 1]) * (-prev / d) : s[i];
+    }
+    prev = r;
+    const int now = r > hyst ? 1 : (r < -hyst ? -1 : 0);
+    if (now != 0 && now != state) {
+      if (state != 0) {
+        if (crossings == 0) first = zero_at;
+        last = zero_at;
+        ++crossings;
+      }
+      state = now;
+    }
+  }
+  if (crossings >= 2) *wavelength_m = 2.0 * (last - first) / static_cast<double>(crossings - 1);
+}
+
+}  // namespace
+
+void compute_profile(const FrameWindow& w, std::uint32_t interval, double a, double b,
+                     const IntegrationParams& params, ProfileScratch& scratch,
+                     FlatnessProfile& out) {
+  const std::size_t n = static_cast<std::size_t>(std::max(w.fibre_count, 0));
+  const std::size_t f = w.frames.size();
+  out.interval = interval;
+  out.start_m = a;
+  out.end_m = b;
+  out.reference = params.reference;
+  out.reference_fibre = -1;
+  out.reference_length_m = 0.0;
+  out.integrated_length_m = 0.0;
+  out.length_m.assign(n, 0.0);
+  out.iunits.assign(n, 0.0);
+  out.steepness_pct.assign(n, 0.0);
+  out.wave_height_mm.assign(n, 0.0);
+  out.wavelength_m.assign(n, 0.0);
+  out.fibre_valid.assign(n, 0);
+  out.fibre_x_mm.clear();
+  out.shape_residual_iu = 0.0;
+  out.defect = DefectClass::kUnknown;
+  out.defect_score = 0.0;
+  out.max_iunits = 0.0;
+  out.range_iunits = 0.0;
+  out.start_stamp_ns = 0;
+  out.end_stamp_ns = 0;
+  ProfileQuality& q = out.quality;
+  q = ProfileQuality{};
+  const bool sizes_ok = n > 0 && w.heights_mm.size() == f * n && w.valid.size() == f * n &&
+                        (w.fibre_x_mm.empty() || w.fibre_x_mm.size() == f * n);
+  if (!sizes_ok || f == 0 || !(b > a)) {
+    q.flags |= quality_flags::kIntervalInvalid;
+    out.shape_coefficients.assign(static_cast<std::size_t>(params.shape.polynomial_degree), 0.0);
+    out.zone_iunits.assign(static_cast<std::size_t>(params.shape.zone_count), 0.0);
+    return;
+  }
+  const FrameRecord* fr = w.frames.data();
+
+  // Time at the interval ends (interpolated between the frames around them).
+  auto stamp_at = [&](double s) -> std::int64_t {
+    std::size_t i = 0;
+    while (i + 1 < f && fr[i + 1].s_m < s) ++i;
+    if (i + 1 >= f || !(fr[i + 1].s_m > fr[i].s_m)) return fr[i].stamp_ns;
+    const double t = (s - fr[i].s_m) / (fr[i + 1].s_m - fr[i].s_m);
+    return fr[i].stamp_ns + static_cast<std::int64_t>(std::llround(
+                                t * static_cast<double>(fr[i + 1].stamp_ns - fr[i].stamp_ns)));
+  };
+  out.start_stamp_ns = stamp_at(a);
+  out.end_stamp_ns = stamp_at(b);
+
+  // Frame-level bookkeeping: faults of the stretches inside the interval, holes, coverage.
+  const double span = clip_len(fr[0].s_m, fr[f - 1].s_m, a, b);
+  double hole_len = 0.0;
+  for (std::size_t i = 0; i < f; ++i) {
+    if (fr[i].s_m >= a && fr[i].s_m <= b) ++q.frames;
+    if (i == 0) continue;
+    const double len = clip_len(fr[i - 1].s_m, fr[i].s_m, a, b);
+    if (!(len > 0.0)) continue;
+    q.flags |= fr[i].flags;
+    q.frames_missing += fr[i].frames_missing;
+    q.frames_rejected += fr[i].frames_rejected;
+    q.frames_standstill += fr[i].frames_standstill;
+    q.speed_samples_rejected += fr[i].speed_rejected;
+    q.frames_speed_zero += fr[i].speed_zero;
+    q.frames_speed_missing += fr[i].speed_missing ? 1U : 0U;
+    if (fr[i].hole_before) {
+      hole_len += len;
+      ++q.holes;
+    }
+  }
+  const double covered = std::max(0.0, span - hole_len);
+  out.integrated_length_m = covered;
+  q.coverage = covered / (b - a);
+
+  // Eq. (9) per fibre, piece by piece between holes.
+  scratch.excess_m.assign(n, 0.0);
+  scratch.fibre_ok.assign(n, 1);
+  scratch.interpolated.assign(n, 0);
+  scratch.trace_s.resize(f);
+  scratch.trace_h.resize(f);
+  const double gap = params.max_gap_m;
+  for (std::size_t j = 0; j < n; ++j) {
+    double excess = 0.0;
+    bool ok = covered > 0.0;
+    std::uint32_t interp = 0;
+    bool have_prev = false;
+    double prev_s = 0.0, prev_h = 0.0;
+    std::size_t prev_i = 0, piece_i = 0;
+    double piece_s = fr[0].s_m;
+    std::size_t m = 0;  // trace samples inside [a, b]
+    // Bridges the end of a piece (last valid sample .. piece end) by holding the last height.
+    auto close_piece = [&](std::size_t end_i) {
+      const double end_s = fr[end_i].s_m;
+      if (!have_prev) {
+        if (clip_len(piece_s, end_s, a, b) > 0.0) {
+          if (end_s - piece_s > gap) ok = false;
+          interp += static_cast<std::uint32_t>(end_i - piece_i + 1);
+        }
+      } else if (clip_len(prev_s, end_s, a, b) > 0.0) {
+        if (end_s - prev_s > gap) ok = false;
+        interp += static_cast<std::uint32_t>(end_i - prev_i);
+      }
+    };
+    bool done = false;
+    for (std::size_t i = 0; i < f && !done; ++i) {
+      if (i > 0 && fr[i].hole_before) {
+        close_piece(i - 1);
+        have_prev = false;
+        piece_i = i;
+        piece_s = fr[i].s_m;
+      }
+      if (w.valid[i * n + j] == 0) continue;
+      const double s = fr[i].s_m;
+      const double hmm = w.heights_mm[i * n + j];
+      const double h = hmm * 1e-3;
+      if (s >= a && s <= b) {
+        scratch.trace_s[m] = s;
+        scratch.trace_h[m] = hmm;
+        ++m;
+      }
+      if (!have_prev) {
+        if (clip_len(piece_s, s, a, b) > 0.0) {
+          if (s - piece_s > gap) ok = false;
+          interp += static_cast<std::uint32_t>(i - piece_i);
+        }
+      } else {
+        const double ds = s - prev_s;
+        const double lo = std::max(prev_s, a);
+        const double hi = std::min(s, b);
+        if (hi > lo && ds > 0.0) {
+          if (i - prev_i > 1) {
+            if (ds > gap) ok = false;
+            interp += static_cast<std::uint32_t>(i - prev_i - 1);
+          }
+          const double dh = h - prev_h;
+          // sqrt(dh^2 + ds^2) - ds, without the cancellation.
+          const double chord_excess = dh * dh / (std::sqrt(dh * dh + ds * ds) + ds);
+          excess += chord_excess * ((hi - lo) / ds);
+        }
+      }
+      have_prev = true;
+      prev_s = s;
+      prev_h = h;
+      prev_i = i;
+      if (s >= b) done = true;
+    }
+    if (!done) close_piece(f - 1);
+    scratch.excess_m[j] = excess;
+    scratch.fibre_ok[j] = ok ? 1 : 0;
+    scratch.interpolated[j] = interp;
+    if (ok) {
+      double hh = 0.0, lambda = 0.0;
+      wave_of_trace(scratch.trace_s.data(), scratch.trace_h.data(), m, params.wave_floor_mm, &hh,
+                    &lambda);
+      out.wave_height_mm[j] = hh;
+      out.wavelength_m[j] = lambda;
+      if (lambda > 0.0) {
+        out.steepness_pct[j] = 100.0 * (hh * 1e-3) / lambda;
+      } else if (hh > 0.0 && covered > 0.0 && excess > 0.0) {
+        // Less than a wave between crossings: the steepness of the sinusoid with this fibre's
+        // elongation, S = (200 / pi) sqrt(dL / L) (from dL / L = (pi H / 2 lambda)^2), and the
+        // wavelength that goes with H.
+        const double e = excess / covered;
+        out.steepness_pct[j] = (200.0 / kPi) * std::sqrt(e);
+        out.wavelength_m[j] = kPi * (hh * 1e-3) / (2.0 * std::sqrt(e));
+      }
+    }
+  }
+
+  // Reference fibre and I-units (eq. 1).
+  std::size_t valid_count = 0;
+  for (std::size_t j = 0; j < n; ++j) valid_count += scratch.fibre_ok[j];
+  double ref_excess = 0.0;
+  bool have_ref = valid_count > 0;
+  if (have_ref) {
+    switch (params.reference) {
+      case ReferenceFibre::kShortest: {
+        std::size_t best = n;
+        for (std::size_t j = 0; j < n; ++j)
+          if (scratch.fibre_ok[j] != 0 && (best == n || scratch.excess_m[j] < scratch.excess_m[best])) best = j;
+        ref_excess = scratch.excess_m[best];
+        out.reference_fibre = static_cast<std::int32_t>(best);
+        break;
+      }
+      case ReferenceFibre::kCentre: {
+        // Nearest valid fibre to the centre (N - 1) / 2; the left one on a tie.
+        std::size_t best = n;
+        double best_d = 0.0;
+        const double c = 0.5 * static_cast<double>(n - 1);
+        for (std::size_t j = 0; j < n; ++j) {
+          if (scratch.fibre_ok[j] == 0) continue;
+          const double d = std::fabs(static_cast<double>(j) - c);
+          if (best == n || d < best_d) {
+            best = j;
+            best_d = d;
+          }
+        }
+        ref_excess = scratch.excess_m[best];
+        out.reference_fibre = static_cast<std::int32_t>(best);
+        break;
+      }
+      case ReferenceFibre::kMean: {
+        double sum = 0.0;
+        for (std::size_t j = 0; j < n; ++j)
+          if (scratch.fibre_ok[j] != 0) sum += scratch.excess_m[j];
+        ref_excess = sum / static_cast<double>(valid_count);
+        break;
+      }
+    }
+  }
+  const double ref_len = covered + ref_excess;
+  out.reference_length_m = have_ref ? ref_len : 0.0;
+  bool first = true;
+  double lo_iu = 0.0, hi_iu = 0.0;
+  for (std::size_t j = 0; j < n; ++j) {
+    q.points_interpolated += scratch.interpolated[j];
+    if (scratch.fibre_ok[j] == 0) {
+      ++q.fibres_invalid;
+      continue;
+    }
+    out.fibre_valid[j] = 1;
+    out.length_m[j] = covered + scratch.excess_m[j];
+    const double iu = ref_len > 0.0 ? (scratch.excess_m[j] - ref_excess) / ref_len * 1e5 : 0.0;
+    out.iunits[j] = std::isfinite(iu) ? iu : 0.0;
+    if (first) {
+      lo_iu = hi_iu = out.iunits[j];
+      first = false;
+    } else {
+      lo_iu = std::min(lo_iu, out.iunits[j]);
+      hi_iu = std::max(hi_iu, out.iunits[j]);
+    }
+  }
+  out.max_iunits = hi_iu;
+  out.range_iunits = hi_iu - lo_iu;
+  if (q.points_interpolated > 0) q.flags |= quality_flags::kFibresInterpolated;
+  if (q.fibres_invalid > 0) q.flags |= quality_flags::kFibresInvalid;
+  q.fibre_valid_fraction = static_cast<double>(valid_count) / static_cast<double>(n);
+
+  // Mean fibre positions across the roll path over the interval's frames.
+  if (!w.fibre_x_mm.empty()) {
+    out.fibre_x_mm.assign(n, 0.0F);
+    std::size_t used = 0;
+    for (std::size_t i = 0; i < f; ++i) {
+      if (fr[i].s_m < a || fr[i].s_m > b) continue;
+      ++used;
+      for (std::size_t j = 0; j < n; ++j) out.fibre_x_mm[j] += w.fibre_x_mm[i * n + j];
+    }
+    if (used > 0)
+      for (std::size_t j = 0; j < n; ++j) out.fibre_x_mm[j] /= static_cast<float>(used);
+  }
+
+  analyse_shape(out.iunits, out.fibre_valid, params.shape, scratch.shape);
+  out.shape_coefficients = scratch.shape.coefficients;
+  out.zone_iunits = scratch.shape.zone_iunits;
+  out.shape_residual_iu = scratch.shape.residual_iu;
+  out.defect = scratch.shape.defect;
+  out.defect_score = scratch.shape.defect_score;
+
+  q.usable = valid_count > 0 && q.coverage >= params.min_coverage &&
+             q.fibre_valid_fraction >= params.min_valid_fibre_fraction;
+  if (!q.usable) q.flags |= quality_flags::kIntervalInvalid;
+}
+
+// ---------------------------------------------------------------------------------------------
+// FlatnessIntegrator
+
+FlatnessIntegrator::FlatnessIntegrator(const IntegrationParams& params) : params_(params) {
+  std::string error;
+  if (!params_.validate(&error)) throw std::invalid_argument("flatness integration: " + error);
+  n_ = params_.fibre_count;
+  step_m_ = params_.interval_m * (1.0 - params_.overlap);
+}
+
+void FlatnessIntegrator::begin_strip(std::string strip_id) {
+  strip_id_ = std::move(strip_id);
+  started_ = true;
+  pending_.clear();
+  free_slots_.clear();
+  pending_heights_.clear();
+  pending_valid_.clear();
+  pending_x_.clear();
+  records_.clear();
+  heights_.clear();
+  valid_.clear();
+  xs_.clear();
+  has_x_ = false;
+  have_frame_ = false;
+  have_prev_ = false;
+  last_s_m_ = 0.0;
+  carry_ = FrameRecord{};
+  still_ = FrameRecord{};
+  next_interval_ = 0;
+  done_.clear();
+  frames_accepted_ = 0;
+  frames_rejected_total_ = 0;
+  speed_rejected_total_ = 0;
+}
+
+void FlatnessIntegrator::add_speed(std::int64_t stamp_ns, double speed_mps) noexcept {
+  if (have_speed_stamp_ && stamp_ns <= last_speed_stamp_ns_) {
+    carry_.flags |= quality_flags::kTimeBackwards;
+    ++carry_.speed_rejected;
+    ++speed_rejected_total_;
+    return;
+  }
+  if (!std::isfinite(speed_mps) || speed_mps > params_.max_speed_mps) {
+    carry_.flags |= quality_flags::kSpeedMissing;
+    ++carry_.speed_rejected;
+    ++speed_rejected_total_;
+    return;
+  }
+  if (speed_mps < 0.0) {
+    carry_.flags |= quality_flags::kSpeedNonPositive;
+    ++carry_.speed_rejected;
+    ++speed_rejected_total_;
+    return;
+  }
+  have_speed_stamp_ = true;
+  last_speed_stamp_ns_ = stamp_ns;
+  speeds_.push_back(Speed{stamp_ns, speed_mps});
+  if (started_) resolve_pending(false);
+}
+
+FrameStatus FlatnessIntegrator::add_frame(std::uint64_t seq, std::int64_t stamp_ns,
+                                          std::span<const double> heights_mm,
+                                          std::span<const std::uint8_t> valid,
+                                          std::span<const float> fibre_x_mm) noexcept {
+  if (!started_) return FrameStatus::kNotStarted;
+  const std::size_t n = static_cast<std::size_t>(n_);
+  if (heights_mm.size() != n || valid.size() != n || (!fibre_x_mm.empty() && fibre_x_mm.size() != n)) {
+    ++carry_.frames_rejected;
+    ++frames_rejected_total_;
+    return FrameStatus::kRejectedSize;
+  }
+  if (have_frame_ && stamp_ns <= last_stamp_ns_) {
+    carry_.flags |= quality_flags::kTimeBackwards;
+    ++carry_.frames_rejected;
+    ++frames_rejected_total_;
+    return FrameStatus::kRejectedStamp;
+  }
+  if (have_frame_ && seq > last_seq_ + 1) {
+    carry_.flags |= quality_flags::kFrameGap;
+    carry_.frames_missing += static_cast<std::uint32_t>(std::min<std::uint64_t>(seq - last_seq_ - 1, 0xffffffffU));
+  }
+  have_frame_ = true;
+  last_seq_ = seq;
+  last_stamp_ns_ = stamp_ns;
+
+  std::size_t slot;
+  if (!free_slots_.empty()) {
+    slot = free_slots_.back();
+    free_slots_.pop_back();
+  } else {
+    slot = pending_heights_.size() / n;
+    pending_heights_.resize(pending_heights_.size() + n);
+    pending_valid_.resize(pending_valid_.size() + n);
+    pending_x_.resize(pending_x_.size() + n);
+  }
+  std::copy(heights_mm.begin(), heights_mm.end(), pending_heights_.begin() + static_cast<std::ptrdiff_t>(slot * n));
+  for (std::size_t j = 0; j < n; ++j) {
+    const double h = heights_mm[j];
+    pending_valid_[slot * n + j] = (valid[j] != 0 && std::isfinite(h)) ? 1 : 0;
+  }
+  if (!fibre_x_mm.empty()) {
+    std::copy(fibre_x_mm.begin(), fibre_x_mm.end(), pending_x_.begin() + static_cast<std::ptrdiff_t>(slot * n));
+  } else {
+    std::fill_n(pending_x_.begin() + static_cast<std::ptrdiff_t>(slot * n), n, 0.0F);
+  }
+  Pending p;
+  p.seq = seq;
+  p.stamp_ns = stamp_ns;
+  p.slot = slot;
+  p.has_x = !fibre_x_mm.empty();
+  p.rec = carry_;
+  carry_ = FrameRecord{};
+  pending_.push_back(p);
+  // Bound the wait even if frame stamps crawl: never hold more than a second's worth of frames.
+  resolve_pending(pending_.size() > 1000);
+  return FrameStatus::kAccepted;
+}
+
+void FlatnessIntegrator::end_strip() noexcept {
+  if (!started_) return;
+  resolve_pending(true);
+  started_ = false;
+}
+
+bool FlatnessIntegrator::pop_profile(FlatnessProfile& out) noexcept {
+  if (done_.empty()) return false;
+  out = std::move(done_.front());
+  done_.pop_front();
+  return true;
+}
+
+bool FlatnessIntegrator::speed_at(std::int64_t t, bool force, double* v, bool* missing) const noexcept {
+  *missing = false;
+  *v = 0.0;
+  // First sample at or after t, and the one before it.
+  auto it = std::lower_bound(speeds_.begin(), speeds_.end(), t,
+                             [](const Speed& sp, std::int64_t x) { return sp.stamp_ns < x; });
+  const bool has_b = it != speeds_.end();
+  const bool has_a = it != speeds_.begin();
+  const std::int64_t age = params_.max_speed_age_ns;
+  if (has_b) {
+    const Speed& sb = *it;
+    if (sb.stamp_ns == t) {
+      *v = sb.speed_mps;
+      return true;
+    }
+    if (has_a) {
+      const Speed& sa = *(it - 1);
+      const std::int64_t da = t - sa.stamp_ns;
+      const std::int64_t db = sb.stamp_ns - t;
+      if (da <= age && db <= age) {
+        const double x = static_cast<double>(da) / static_cast<double>(sb.stamp_ns - sa.stamp_ns);
+        *v = sa.speed_mps + x * (sb.speed_mps - sa.speed_mps);
+        return true;
+      }
+      if (da <= age) {
+        *v = sa.speed_mps;
+        return true;
+      }
+      if (db <= age) {
+        *v = sb.speed_mps;
+        return true;
+      }
+      *missing = true;
+      return true;
+    }
+    if (sb.stamp_ns - t <= age) {
+      *v = sb.speed_mps;
+      return true;
+    }
+    *missing = true;
+    return true;
+  }
+  // No sample after t yet: wait (in frame time) for one, then hold the last.
+  if (!force && last_stamp_ns_ - t < params_.speed_wait_ns) return false;
+  if (has_a && t - (it - 1)->stamp_ns <= age) {
+    *v = (it - 1)->speed_mps;
+    return true;
+  }
+  *missing = true;
+  return true;
+}
+
+void FlatnessIntegrator::resolve_pending(bool force) noexcept {
+  while (!pending_.empty()) {
+    const Pending& p = pending_.front();
+    double v = 0.0;
+    bool missing = false;
+    if (!speed_at(p.stamp_ns, force, &v, &missing)) break;
+    integrate_frame(p, v, missing);
+    free_slots_.push_back(p.slot);
+    pending_.pop_front();
+  }
+  // Speed samples older than the one bracketing the oldest frame still to integrate are done with.
+  const std::int64_t keep_from = pending_.empty() ? last_stamp_ns_ : pending_.front().stamp_ns;
+  while (speeds_.size() > 1 && speeds_[1].stamp_ns <= keep_from) speeds_.pop_front();
+}
+
+void FlatnessIntegrator::integrate_frame(const Pending& p, double v, bool missing) noexcept {
+  const std::size_t n = static_cast<std::size_t>(n_);
+  FrameRecord rec = p.rec;
+  rec.stamp_ns = p.stamp_ns;
+  rec.speed_missing = missing;
+  if (missing) rec.flags |= quality_flags::kSpeedMissing;
+  // Without a speed the strip is taken to keep the last known one, so that the position (and the
+  // interval boundaries) stay the best estimate; the stretch is still left out (a hole).
+  const double v_use = missing ? (have_prev_ ? prev_speed_mps_ : 0.0) : v;
+  rec.speed_mps = v_use;
+  if (!missing && v == 0.0) {
+    rec.flags |= quality_flags::kSpeedNonPositive;
+    ++rec.speed_zero;
+  }
+  double s = 0.0;
+  if (have_prev_) {
+    const double dt = static_cast<double>(p.stamp_ns - prev_stamp_ns_) * 1e-9;
+    const double ds = 0.5 * (prev_speed_mps_ + v_use) * dt;
+    s = prev_s_m_ + ds;
+    if (!(ds > kMinAdvanceM)) {
+      // The strip has not moved: keep the time and speed (for the next trapezoid), drop the
+      // heights, and pass the frame's faults on to the next record.
+      still_.flags |= rec.flags;
+      still_.frames_missing += rec.frames_missing;
+      still_.frames_rejected += rec.frames_rejected;
+      still_.frames_standstill += rec.frames_standstill + 1;
+      still_.speed_rejected += rec.speed_rejected;
+      still_.speed_zero += rec.speed_zero;
+      still_.speed_missing = still_.speed_missing || missing;
+      prev_stamp_ns_ = p.stamp_ns;
+      prev_speed_mps_ = v_use;
+      prev_missing_ = prev_missing_ || missing;
+      return;
+    }
+    rec.hole_before = missing || prev_missing_ || ds > params_.max_gap_m || still_.speed_missing;
+  }
+  // Faults carried over from dropped standstill frames.
+  rec.flags |= still_.flags;
+  rec.frames_missing += still_.frames_missing;
+  rec.frames_rejected += still_.frames_rejected;
+  rec.frames_standstill += still_.frames_standstill;
+  rec.speed_rejected += still_.speed_rejected;
+  rec.speed_zero += still_.speed_zero;
+  rec.speed_missing = rec.speed_missing || still_.speed_missing;
+  still_ = FrameRecord{};
+  rec.s_m = s;
+
+  have_prev_ = true;
+  prev_stamp_ns_ = p.stamp_ns;
+  prev_speed_mps_ = v_use;
+  prev_missing_ = missing;
+  prev_s_m_ = s;
+  last_s_m_ = s;
+
+  if (p.has_x && !has_x_ && records_.empty()) has_x_ = true;
+  records_.push_back(rec);
+  const auto off = static_cast<std::ptrdiff_t>(p.slot * n);
+  heights_.insert(heights_.end(), pending_heights_.begin() + off, pending_heights_.begin() + off + static_cast<std::ptrdiff_t>(n));
+  valid_.insert(valid_.end(), pending_valid_.begin() + off, pending_valid_.begin() + off + static_cast<std::ptrdiff_t>(n));
+  xs_.insert(xs_.end(), pending_x_.begin() + off, pending_x_.begin() + off + static_cast<std::ptrdiff_t>(n));
+  ++frames_accepted_;
+  complete_intervals();
+  trim();
+}
+
+void FlatnessIntegrator::complete_intervals() noexcept {
+  const std::size_t n = static_cast<std::size_t>(n_);
+  while (!records_.empty()) {
+    const double a = static_cast<double>(next_interval_) * step_m_;
+    const double b = a + params_.interval_m;
+    if (records_.back().s_m < b - kReachM) break;
+    auto by_s = [](const FrameRecord& r, double x) { return r.s_m < x; };
+    // Last record with s <= a, first with s >= b.
+    auto ub = std::upper_bound(records_.begin(), records_.end(), a,
+                               [](double x, const FrameRecord& r) { return x < r.s_m; });
+    const std::size_t lo = ub == records_.begin() ? 0 : static_cast<std::size_t>(ub - records_.begin()) - 1;
+    const std::size_t hi = static_cast<std::size_t>(
+        std::lower_bound(records_.begin(), records_.end(), b - kReachM, by_s) - records_.begin());
+    const std::size_t cnt = hi - lo + 1;
+    FrameWindow w;
+    w.frames = std::span<const FrameRecord>(records_.data() + lo, cnt);
+    w.heights_mm = std::span<const double>(heights_.data() + lo * n, cnt * n);
+    w.valid = std::span<const std::uint8_t>(valid_.data() + lo * n, cnt * n);
+    if (has_x_) w.fibre_x_mm = std::span<const float>(xs_.data() + lo * n, cnt * n);
+    w.fibre_count = n_;
+    done_.emplace_back();
+    FlatnessProfile& prof = done_.back();
+    compute_profile(w, next_interval_, a, b, params_, scratch_, prof);
+    prof.strip_id = strip_id_;
+    ++next_interval_;
+  }
+}
+
+void FlatnessIntegrator::trim() noexcept {
+  const std::size_t n = static_cast<std::size_t>(n_);
+  const double a = static_cast<double>(next_interval_) * step_m_;
+  // Keep from the last record with s <= a (the next interval's first stretch starts there).
+  auto ub = std::upper_bound(records_.begin(), records_.end(), a,
+                             [](double x, const FrameRecord& r) { return x < r.s_m; });
+  std::size_t drop = ub == records_.begin() ? 0 : static_cast<std::size_t>(ub - records_.begin()) - 1;
+  // Memory bound at very low speed: never keep more than the configured frames; the interval that
+  // loses its head then has less coverage (and says so).
+  const std::size_t cap = static_cast<std::size_t>(params_.max_frames_per_interval);
+  if (records_.size() > cap) drop = std::max(drop, records_.size() - cap);
+  if (drop == 0 || (drop < 64 && records_.size() < cap)) return;
+  records_.erase(records_.begin(), records_.begin() + static_cast<std::ptrdiff_t>(drop));
+  heights_.erase(heights_.begin(), heights_.begin() + static_cast<std::ptrdiff_t>(drop * n));
+  valid_.erase(valid_.begin(), valid_.begin() + static_cast<std::ptrdiff_t>(drop * n));
+  xs_.erase(xs_.begin(), xs_.begin() + static_cast<std::ptrdiff_t>(drop * n));
+}
+
+}  // namespace flatsight::flatness

@@ -1,0 +1,460 @@
+// Eq. (9) fibre lengths, intervals, reference fibres and faults of the streaming integrator.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "flatsight/flatness/integration.hpp"
+
+using namespace flatsight::flatness;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Constant-speed strip passing at `fps`, frames every 1/fps s; heights from `height(j, s)` (mm).
+struct Line {
+  IntegrationParams params;
+  double speed_mps = 1.0;
+  double fps = 100.0;
+  double length_m = 10.005;
+  std::int64_t t0_ns = 1'000'000'000;
+  std::function<double(int, double)> height = [](int, double) { return 0.0; };
+  std::function<bool(int, std::size_t)> valid = [](int, std::size_t) { return true; };
+  // Hooks to break the input: return false to skip the frame / speed sample.
+  std::function<bool(std::size_t)> send_frame = [](std::size_t) { return true; };
+  std::function<double(std::size_t, double)> speed_of = [](std::size_t, double v) { return v; };
+
+  std::int64_t stamp(std::size_t i) const {
+    return t0_ns + static_cast<std::int64_t>(std::llround(static_cast<double>(i) * 1e9 / fps));
+  }
+
+  std::vector<FlatnessProfile> run() const {
+    FlatnessIntegrator integ(params);
+    integ.begin_strip("S1");
+    const int n = params.fibre_count;
+    std::vector<double> h(static_cast<std::size_t>(n));
+    std::vector<std::uint8_t> ok(static_cast<std::size_t>(n));
+    std::vector<FlatnessProfile> out;
+    const auto frames = static_cast<std::size_t>(std::floor(length_m / speed_mps * fps)) + 1;
+    for (std::size_t i = 0; i < frames; ++i) {
+      const double s = speed_mps * static_cast<double>(i) / fps;
+      integ.add_speed(stamp(i), speed_of(i, speed_mps));
+      if (!send_frame(i)) continue;
+      for (int j = 0; j < n; ++j) {
+        h[static_cast<std::size_t>(j)] = height(j, s);
+        ok[static_cast<std::size_t>(j)] = valid(j, i) ? 1 : 0;
+      }
+      integ.add_frame(i, stamp(i), h, ok);
+      FlatnessProfile p;
+      while (integ.pop_profile(p)) out.push_back(p);
+    }
+    integ.end_strip();
+    FlatnessProfile p;
+    while (integ.pop_profile(p)) out.push_back(p);
+    return out;
+  }
+};
+
+// Closed form of the paper's relation: sinusoid of peak-to-peak H, wavelength lambda.
+double closed_form_iu(double h_mm, double lambda_m) {
+  const double r = kPi * h_mm * 1e-3 / (2.0 * lambda_m);
+  return r * r * 1e5;
+}
+
+// Exact arc length excess of the same sinusoid (complete elliptic integral), I-units.
+double exact_iu(double h_mm, double lambda_m) {
+  const double a = kPi * h_mm * 1e-3 / lambda_m;  // maximum slope
+  const double k = std::sqrt(a * a / (1.0 + a * a));
+  return ((2.0 / kPi) * std::sqrt(1.0 + a * a) * std::comp_ellint_2(k) - 1.0) * 1e5;
+}
+
+bool all_finite(const FlatnessProfile& p) {
+  for (double v : p.iunits) if (!std::isfinite(v)) return false;
+  for (double v : p.steepness_pct) if (!std::isfinite(v)) return false;
+  for (double v : p.shape_coefficients) if (!std::isfinite(v)) return false;
+  for (double v : p.zone_iunits) if (!std::isfinite(v)) return false;
+  return std::isfinite(p.max_iunits) && std::isfinite(p.range_iunits) && std::isfinite(p.quality.coverage);
+}
+
+// Fibre j of 40: wavelengths 0.5, 1, 2 m in turn, amplitudes giving 0..500 closed-form I-units.
+struct Waves {
+  int n = 40;
+  double lambda(int j) const { return j % 3 == 0 ? 0.5 : (j % 3 == 1 ? 1.0 : 2.0); }
+  double target_iu(int j) const { return 500.0 * j / (n - 1); }
+  double pp_mm(int j) const { return 2.0 * lambda(j) / kPi * std::sqrt(target_iu(j) * 1e-5) * 1e3; }
+  double height(int j, double s) const {
+    return 10.0 + 0.5 * pp_mm(j) * std::sin(2.0 * kPi * s / lambda(j));
+  }
+};
+
+}  // namespace
+
+TEST_CASE("eq. (9) gives the closed-form I-units of sinusoidal waves of 0 to 500 I-units", "[flatness]") {
+  Waves w;
+  Line line;
+  line.params.fibre_count = w.n;
+  line.params.reference = ReferenceFibre::kShortest;  // fibre 0 is flat: I_j is its own elongation
+  line.length_m = 4.0;
+  line.height = [&](int j, double s) { return w.height(j, s); };
+  const auto profiles = line.run();
+  REQUIRE(profiles.size() == 2);
+  for (const auto& p : profiles) {
+    REQUIRE(p.quality.usable);
+    CHECK(p.reference_fibre == 0);
+    for (int j = 0; j < w.n; ++j) {
+      const double lam = w.lambda(j);
+      const double a = kPi * w.pp_mm(j) * 1e-3 / lam;
+      const double k = 2.0 * kPi / lam;
+      const double step = line.speed_mps / line.fps;
+      const double closed = closed_form_iu(w.pp_mm(j), lam);
+      const double exact = exact_iu(w.pp_mm(j), lam);
+      // Against the exact arc length, the only error is eq. (9)'s chords: each chord of length d
+      // misses about d^2 h''^2 / 24 of its length, i.e. a fraction (d k)^2 / 12 of the excess
+      // (0.13 % at d = 1 cm, lambda = 0.5 m); allow 1.5x that plus 1e-6 I for rounding.
+      const double chord_tol = exact * 1.5 * (step * k) * (step * k) / 12.0 + 1e-6;
+      CHECK(std::fabs(p.iunits[static_cast<std::size_t>(j)] - exact) <= chord_tol);
+      // Against the closed form (pi H / 2 lambda)^2 1e5, add its own truncation: the next term of
+      // the series of the arc length is -3 a^4 / 64, a fraction 3 a^2 / 16 of the result (0.37 %
+      // at 500 I-units).
+      const double closed_tol = chord_tol + closed * 1.5 * 3.0 * a * a / 16.0;
+      CHECK(std::fabs(p.iunits[static_cast<std::size_t>(j)] - closed) <= closed_tol);
+    }
+  }
+}
+
+TEST_CASE("steepness and wavelength of sinusoidal fibres follow eq. (2)", "[flatness]") {
+  Waves w;
+  Line line;
+  line.params.fibre_count = w.n;
+  line.length_m = 2.5;
+  line.height = [&](int j, double s) { return w.height(j, s); };
+  const auto profiles = line.run();
+  REQUIRE(profiles.size() == 1);
+  const auto& p = profiles[0];
+  CHECK(p.steepness_pct[0] == 0.0);  // a flat fibre has no wave
+  for (int j = 1; j < w.n; ++j) {
+    const auto jj = static_cast<std::size_t>(j);
+    // Whole wavelengths in the interval: H from the RMS and lambda from the crossings are exact up
+    // to sampling (100 samples per wavelength or more); 2 % covers it.
+    CHECK(p.wavelength_m[jj] == Approx(w.lambda(j)).epsilon(0.02));
+    CHECK(p.wave_height_mm[jj] == Approx(w.pp_mm(j)).epsilon(0.02));
+    CHECK(p.steepness_pct[jj] == Approx(100.0 * w.pp_mm(j) * 1e-3 / w.lambda(j)).epsilon(0.03));
+  }
+}
+
+TEST_CASE("1 % steepness is about 24.7 I-units", "[flatness]") {
+  // The house rule of thumb, from the closed form: (pi * 0.01 / 2)^2 * 1e5 = 24.67.
+  CHECK(closed_form_iu(10.0, 1.0) == Approx(24.674).epsilon(1e-4));
+}
+
+TEST_CASE("overlapping intervals give the expected number and positions of profiles", "[flatness]") {
+  for (double overlap : {0.0, 0.5, 0.75}) {
+    Line line;
+    line.params.fibre_count = 8;
+    line.params.interval_m = 2.0;
+    line.params.overlap = overlap;
+    line.length_m = 10.05;
+    const auto profiles = line.run();
+    const double step = 2.0 * (1.0 - overlap);
+    const auto expected = static_cast<std::size_t>(std::floor((10.05 - 2.0) / step + 1e-9)) + 1;
+    INFO("overlap " << overlap);
+    REQUIRE(profiles.size() == expected);
+    for (std::size_t k = 0; k < profiles.size(); ++k) {
+      CHECK(profiles[k].interval == k);
+      CHECK(profiles[k].start_m == Approx(k * step).margin(1e-12));
+      CHECK(profiles[k].end_m == Approx(k * step + 2.0).margin(1e-12));
+      CHECK(profiles[k].quality.coverage == Approx(1.0).margin(1e-9));
+      CHECK(profiles[k].strip_id == "S1");
+    }
+  }
+}
+
+TEST_CASE("an overlapping interval sees half of each interval it straddles (Fig. 4)", "[flatness]") {
+  // Fibre 1 is flat over the first 2 m and wavy after: i1 = [0,2] flat, i1' = [1,3] half wavy,
+  // i2 = [2,4] wavy.
+  Line line;
+  line.params.fibre_count = 2;
+  line.params.overlap = 0.5;
+  line.params.reference = ReferenceFibre::kShortest;
+  line.length_m = 4.005;
+  line.height = [](int j, double s) { return j == 1 && s >= 2.0 ? 5.0 * std::sin(2.0 * kPi * (s - 2.0) / 0.5) : 0.0; };
+  const auto p = line.run();
+  REQUIRE(p.size() == 3);
+  CHECK(p[0].iunits[1] == Approx(0.0).margin(1e-9));
+  CHECK(p[2].iunits[1] == Approx(closed_form_iu(10.0, 0.5)).epsilon(0.01));
+  // I-units are relative to the (same flat) length: half the wavy length gives half the I-units.
+  CHECK(p[1].iunits[1] == Approx(0.5 * p[2].iunits[1]).epsilon(1e-3));
+}
+
+TEST_CASE("each reference fibre choice sets the zero of the profile as documented", "[flatness]") {
+  // Fibre j of 11 carries a 1 m wave of 10*j I-units, except fibre 3 which is flat.
+  auto target = [](int j) { return j == 3 ? 0.0 : 10.0 * (j + 1); };
+  Line line;
+  line.params.fibre_count = 11;
+  line.length_m = 2.005;
+  line.height = [&](int j, double s) {
+    const double pp = 2.0 * 1.0 / kPi * std::sqrt(target(j) * 1e-5) * 1e3;
+    return 0.5 * pp * std::sin(2.0 * kPi * s);
+  };
+  std::vector<FlatnessProfile> by_ref;
+  for (ReferenceFibre r : {ReferenceFibre::kShortest, ReferenceFibre::kCentre, ReferenceFibre::kMean}) {
+    line.params.reference = r;
+    const auto p = line.run();
+    REQUIRE(p.size() == 1);
+    CHECK(p[0].reference == r);
+    by_ref.push_back(p[0]);
+  }
+  const auto& shortest = by_ref[0];
+  const auto& centre = by_ref[1];
+  const auto& mean = by_ref[2];
+  CHECK(shortest.reference_fibre == 3);
+  CHECK(shortest.iunits[3] == 0.0);
+  for (double v : shortest.iunits) CHECK(v >= 0.0);
+  CHECK(centre.reference_fibre == 5);
+  CHECK(centre.iunits[5] == 0.0);
+  CHECK(mean.reference_fibre == -1);
+  double sum = 0.0;
+  for (double v : mean.iunits) sum += v;
+  CHECK(sum == Approx(0.0).margin(1e-9));
+  // The shape does not depend on the reference: (I_j - I_0) * L_ref = (L_j - L_0) * 1e5 whatever
+  // the reference (differences of I-units alone differ by the ratio of the L_ref, ~1e-3 here).
+  for (std::size_t j = 0; j < 11; ++j) {
+    const double d_mean = (mean.iunits[j] - mean.iunits[0]) * mean.reference_length_m;
+    CHECK((shortest.iunits[j] - shortest.iunits[0]) * shortest.reference_length_m == Approx(d_mean).margin(1e-9));
+    CHECK((centre.iunits[j] - centre.iunits[0]) * centre.reference_length_m == Approx(d_mean).margin(1e-9));
+    CHECK(shortest.length_m[j] == mean.length_m[j]);
+  }
+}
+
+TEST_CASE("a centre reference skips an invalid centre fibre for its nearest valid neighbour", "[flatness]") {
+  Line line;
+  line.params.fibre_count = 11;
+  line.params.reference = ReferenceFibre::kCentre;
+  line.params.min_valid_fibre_fraction = 0.5;
+  line.length_m = 2.005;
+  line.valid = [](int j, std::size_t) { return j != 5; };
+  const auto p = line.run();
+  REQUIRE(p.size() == 1);
+  CHECK(p[0].reference_fibre == 4);
+  CHECK(p[0].fibre_valid[5] == 0);
+  CHECK(p[0].iunits[5] == 0.0);
+  CHECK((p[0].quality.flags & quality_flags::kFibresInvalid) != 0);
+}
+
+TEST_CASE("short gaps in a fibre are interpolated and long ones invalidate the fibre", "[flatness]") {
+  Line line;
+  line.params.fibre_count = 4;
+  line.params.reference = ReferenceFibre::kShortest;
+  line.params.min_valid_fibre_fraction = 0.5;
+  line.length_m = 2.005;
+  // 1 m waves on every fibre; fibre 1 loses 5 cm (5 frames), fibre 2 loses 30 cm.
+  line.height = [](int j, double s) { return j == 0 ? 0.0 : 4.0 * std::sin(2.0 * kPi * s); };
+  line.valid = [](int j, std::size_t i) {
+    if (j == 1) return !(i >= 50 && i < 55);
+    if (j == 2) return !(i >= 100 && i < 130);
+    return true;
+  };
+  const auto p = line.run();
+  REQUIRE(p.size() == 1);
+  const auto& q = p[0].quality;
+  CHECK((q.flags & quality_flags::kFibresInterpolated) != 0);
+  CHECK((q.flags & quality_flags::kFibresInvalid) != 0);
+  CHECK(q.points_interpolated >= 5);
+  CHECK(q.fibres_invalid == 1);
+  CHECK(p[0].fibre_valid[1] == 1);
+  CHECK(p[0].fibre_valid[2] == 0);
+  CHECK(p[0].iunits[2] == 0.0);
+  // The 5-frame chord shortens fibre 1 a little: within 1 % of the full fibre 3.
+  CHECK(p[0].iunits[1] == Approx(p[0].iunits[3]).epsilon(0.01));
+  CHECK(q.usable);
+}
+
+TEST_CASE("speed samples that are NaN, negative or missing are flagged and never give a NaN", "[flatness]") {
+  Line line;
+  line.params.fibre_count = 5;
+  line.length_m = 6.005;
+  line.height = [](int j, double s) { return j * std::sin(2.0 * kPi * s); };
+  SECTION("NaN speed samples are rejected; the frames interpolate the neighbours") {
+    line.speed_of = [](std::size_t i, double v) { return i % 10 == 3 ? std::nan("") : v; };
+    const auto p = line.run();
+    REQUIRE(p.size() == 3);
+    for (const auto& x : p) {
+      CHECK(all_finite(x));
+      CHECK((x.quality.flags & quality_flags::kSpeedMissing) != 0);
+      CHECK(x.quality.speed_samples_rejected >= 19);
+      CHECK(x.quality.usable);  // interpolation bridged every one-sample hole
+    }
+  }
+  SECTION("negative speed samples are rejected and flagged as non-positive") {
+    line.speed_of = [](std::size_t i, double v) { return i == 250 ? -v : v; };
+    const auto p = line.run();
+    REQUIRE(p.size() == 3);
+    CHECK((p[1].quality.flags & quality_flags::kSpeedNonPositive) != 0);
+    CHECK((p[0].quality.flags & quality_flags::kSpeedNonPositive) == 0);
+    for (const auto& x : p) CHECK(all_finite(x));
+  }
+  SECTION("a speed outage longer than max_speed_age leaves a hole and an unusable profile") {
+    // No speed from 2.5 s to 3.5 s (frames 250..350): frames wait, then go without speed.
+    line.speed_of = [](std::size_t i, double v) { return i > 250 && i < 350 ? std::nan("") : v; };
+    const auto p = line.run();
+    REQUIRE(p.size() == 3);
+    CHECK((p[1].quality.flags & quality_flags::kSpeedMissing) != 0);
+    CHECK(p[1].quality.frames_speed_missing > 0);
+    CHECK(p[1].quality.holes > 0);
+    CHECK(p[1].quality.coverage < 0.9);
+    CHECK_FALSE(p[1].quality.usable);
+    CHECK((p[1].quality.flags & quality_flags::kIntervalInvalid) != 0);
+    CHECK(p[0].quality.usable);
+    for (const auto& x : p) CHECK(all_finite(x));
+    // The position kept advancing with the held speed: the strip still ends near 6 m.
+    CHECK(p[2].end_m == Approx(6.0));
+  }
+  SECTION("a standstill (zero speed) adds no length and is flagged") {
+    // The strip stops for 1 s at 3 m and its heights jitter meanwhile.
+    Line stop = line;
+    stop.length_m = 7.005;
+    stop.speed_of = [](std::size_t i, double v) { return i >= 300 && i < 400 ? 0.0 : v; };
+    stop.height = [](int j, double s) { return j * std::sin(2.0 * kPi * s); };
+    const auto p = stop.run();
+    REQUIRE(p.size() >= 2);
+    CHECK((p[1].quality.flags & quality_flags::kSpeedNonPositive) != 0);
+    CHECK(p[1].quality.frames_speed_zero > 0);
+    CHECK(p[1].quality.frames_standstill > 0);
+    const auto moving = line.run();
+    // Same surface, so the interval before the stop agrees exactly.
+    CHECK(p[0].iunits[4] == moving[0].iunits[4]);
+    for (const auto& x : p) CHECK(all_finite(x));
+  }
+}
+
+TEST_CASE("frame stamps going backwards are rejected and flagged", "[flatness]") {
+  IntegrationParams params;
+  params.fibre_count = 3;
+  FlatnessIntegrator integ(params);
+  integ.begin_strip("S");
+  std::vector<double> h(3, 0.0);
+  std::vector<std::uint8_t> ok(3, 1);
+  const std::int64_t dt = 10'000'000;
+  std::int64_t t = 0;
+  FlatnessProfile p;
+  std::vector<FlatnessProfile> out;
+  for (std::uint64_t i = 0; i < 260; ++i) {
+    t += dt;
+    integ.add_speed(t, 1.0);
+    CHECK(integ.add_frame(i, t, h, ok) == FrameStatus::kAccepted);
+    if (i == 100) {
+      CHECK(integ.add_frame(i + 1, t - 5 * dt, h, ok) == FrameStatus::kRejectedStamp);
+      CHECK(integ.add_frame(i + 1, t, h, ok) == FrameStatus::kRejectedStamp);  // duplicate stamp
+    }
+    while (integ.pop_profile(p)) out.push_back(p);
+  }
+  REQUIRE(out.size() == 1);
+  CHECK((out[0].quality.flags & quality_flags::kTimeBackwards) != 0);
+  CHECK(out[0].quality.frames_rejected == 2);
+  CHECK(integ.frames_rejected() == 2);
+  CHECK(out[0].quality.usable);
+  CHECK(integ.add_frame(0, t, std::vector<double>(2), std::vector<std::uint8_t>(2)) == FrameStatus::kRejectedSize);
+}
+
+TEST_CASE("gaps in the frame sequence are counted; short ones interpolated, long ones holes", "[flatness]") {
+  Line line;
+  line.params.fibre_count = 3;
+  line.params.reference = ReferenceFibre::kShortest;
+  line.length_m = 4.005;
+  line.height = [](int j, double s) { return j * 3.0 * std::sin(2.0 * kPi * s); };
+  const auto clean = line.run();
+  SECTION("5 missing frames (5 cm) are bridged") {
+    line.send_frame = [](std::size_t i) { return !(i >= 60 && i < 65); };
+    const auto p = line.run();
+    REQUIRE(p.size() == 2);
+    CHECK((p[0].quality.flags & quality_flags::kFrameGap) != 0);
+    CHECK(p[0].quality.frames_missing == 5);
+    CHECK(p[0].quality.holes == 0);
+    CHECK(p[0].quality.usable);
+    CHECK(p[0].iunits[2] == Approx(clean[0].iunits[2]).epsilon(0.01));
+    CHECK((p[1].quality.flags & quality_flags::kFrameGap) == 0);
+  }
+  SECTION("50 missing frames (50 cm) leave a hole left out of every fibre") {
+    line.send_frame = [](std::size_t i) { return !(i >= 260 && i < 310); };
+    const auto p = line.run();
+    REQUIRE(p.size() == 2);
+    CHECK(p[1].quality.frames_missing == 50);
+    CHECK(p[1].quality.holes == 1);
+    CHECK(p[1].quality.coverage == Approx(1.5 / 2.0).margin(0.011));
+    CHECK_FALSE(p[1].quality.usable);
+    // The I-units of what was integrated are still those of the waves (whole 1 m waves lost: the
+    // remaining 1.5 m carry the same relative elongation).
+    CHECK(p[1].iunits[2] == Approx(clean[1].iunits[2]).epsilon(0.02));
+    CHECK(all_finite(p[1]));
+  }
+}
+
+TEST_CASE("profiles are bit-identical whether speed arrives before or after its frames", "[flatness]") {
+  // Velocimeter at 50 Hz (every other frame time + 3 ms), frames at 100 Hz: once with each speed
+  // sample delivered as soon as it exists, once delivered late (after two more frames).
+  IntegrationParams params;
+  params.fibre_count = 16;
+  params.overlap = 0.5;
+  const double fps = 100.0;
+  auto heights = [](int j, double s) { return 0.2 * j * std::sin(2.0 * kPi * s / 0.8) + 0.01 * std::cos(37.0 * s); };
+  auto speed = [](double t) { return 1.0 + 0.2 * std::sin(t); };
+  auto run = [&](int delay_frames) {
+    FlatnessIntegrator integ(params);
+    integ.begin_strip("B");
+    std::vector<double> h(16);
+    std::vector<std::uint8_t> ok(16, 1);
+    std::vector<FlatnessProfile> out;
+    std::vector<std::pair<std::int64_t, double>> queue;
+    double s = 0.0;
+    for (std::size_t i = 0; i < 1000; ++i) {
+      const std::int64_t t = static_cast<std::int64_t>(i) * 10'000'000;
+      if (i % 2 == 0) queue.emplace_back(t + 3'000'000, speed((t + 3e6) * 1e-9));
+      while (!queue.empty() && (delay_frames == 0 || queue.front().first + delay_frames * 10'000'000 <= t)) {
+        integ.add_speed(queue.front().first, queue.front().second);
+        queue.erase(queue.begin());
+      }
+      if (i > 0) s += speed(t * 1e-9) / fps;
+      for (int j = 0; j < 16; ++j) h[static_cast<std::size_t>(j)] = heights(j, s);
+      integ.add_frame(i, t, h, ok);
+      FlatnessProfile p;
+      while (integ.pop_profile(p)) out.push_back(p);
+    }
+    for (auto& q : queue) integ.add_speed(q.first, q.second);
+    integ.end_strip();
+    FlatnessProfile p;
+    while (integ.pop_profile(p)) out.push_back(p);
+    return out;
+  };
+  const auto early = run(0);
+  const auto late = run(2);
+  REQUIRE(early.size() >= 8);
+  REQUIRE(early.size() == late.size());
+  for (std::size_t k = 0; k < early.size(); ++k) {
+    CHECK(early[k].start_m == late[k].start_m);
+    CHECK(early[k].start_stamp_ns == late[k].start_stamp_ns);
+    CHECK(early[k].iunits == late[k].iunits);
+    CHECK(early[k].steepness_pct == late[k].steepness_pct);
+    CHECK(early[k].quality.flags == late[k].quality.flags);
+  }
+}
+
+TEST_CASE("invalid integration parameters are refused with the field named", "[flatness]") {
+  IntegrationParams p;
+  std::string error;
+  CHECK(p.validate(&error));
+  p.overlap = 0.99;
+  CHECK_FALSE(p.validate(&error));
+  CHECK(error.find("overlap") != std::string::npos);
+  p = IntegrationParams{};
+  p.interval_m = std::nan("");
+  CHECK_FALSE(p.validate(&error));
+  CHECK(error.find("interval_m") != std::string::npos);
+  CHECK_THROWS_AS(FlatnessIntegrator(p), std::invalid_argument);
+  p = IntegrationParams{};
+  p.shape.zone_count = 0;
+  CHECK_FALSE(p.validate(&error));
+  CHECK(error.find("zone_count") != std::string::npos);
+}

@@ -120,6 +120,10 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
   out.range_iu = 0.0;
   out.fibres_used = 0;
   if (n == 0) return;
+  // A value that is not a number counts as an invalid fibre (nothing non-finite comes out).
+  thread_local std::vector<std::uint8_t> mask;
+  mask.resize(n);
+  for (std::size_t j = 0; j < n; ++j) mask[j] = (valid[j] != 0 && std::isfinite(iunits[j])) ? 1 : 0;
 
   // Patterns depend only on N and the pattern parameters: cache them per thread.
   thread_local std::vector<double> pattern;  // kPatterned.size() x n, then u and Legendre rows
@@ -149,7 +153,7 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
   std::array<double, 64> zsum{};
   std::array<int, 64> zcount{};
   for (std::size_t j = 0; j < n; ++j) {
-    if (valid[j] == 0) continue;
+    if (mask[j] == 0) continue;
     const double v = iunits[j];
     if (used == 0) {
       lo = hi = v;
@@ -177,7 +181,7 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
   std::array<std::array<double, kMaxDegree + 1>, kMaxDegree + 1> a{};
   std::array<double, kMaxDegree + 1> b{};
   for (std::size_t j = 0; j < n; ++j) {
-    if (valid[j] == 0) continue;
+    if (mask[j] == 0) continue;
     const double v = iunits[j];
     for (int r = 0; r < m; ++r) {
       const double pr = leg(r, j);
@@ -192,7 +196,7 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
     for (int k = 1; k < m; ++k) out.coefficients[static_cast<std::size_t>(k - 1)] = b[static_cast<std::size_t>(k)];
     double ss = 0.0;
     for (std::size_t j = 0; j < n; ++j) {
-      if (valid[j] == 0) continue;
+      if (mask[j] == 0) continue;
       double fit = 0.0;
       for (int k = 0; k < m; ++k) fit += b[static_cast<std::size_t>(k)] * leg(k, j);
       const double e = iunits[j] - fit;
@@ -201,7 +205,32 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
     out.residual_iu = std::sqrt(ss / used);
   }
 
-  if (out.range_iu < params.flat_range_iu) {
+  // Flat or not is decided on the profile smoothed over a few fibres (2 r + 1, r = N / 80: 5 of
+  // 200), so that fibre-to-fibre noise alone does not make a flat strip look defective.
+  const std::size_t rad = n / 80;
+  double slo = 0.0, shi = 0.0;
+  bool sfirst = true;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (mask[j] == 0) continue;
+    double acc = 0.0;
+    int cnt = 0;
+    const std::size_t j0 = j >= rad ? j - rad : 0;
+    const std::size_t j1 = std::min(n - 1, j + rad);
+    for (std::size_t k = j0; k <= j1; ++k) {
+      if (mask[k] == 0) continue;
+      acc += iunits[k];
+      ++cnt;
+    }
+    const double sm = acc / cnt;
+    if (sfirst) {
+      slo = shi = sm;
+      sfirst = false;
+    } else {
+      slo = std::min(slo, sm);
+      shi = std::max(shi, sm);
+    }
+  }
+  if (shi - slo < params.flat_range_iu) {
     out.defect = DefectClass::kFlat;
     out.defect_score = 0.0;
     return;
@@ -213,16 +242,16 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
   double best_signed = 0.0;
   double sdd = 0.0;
   for (std::size_t j = 0; j < n; ++j)
-    if (valid[j] != 0) sdd += (iunits[j] - mean) * (iunits[j] - mean);
+    if (mask[j] != 0) sdd += (iunits[j] - mean) * (iunits[j] - mean);
   for (std::size_t c = 0; c < np; ++c) {
     const double* t = &pattern[c * n];
     double st = 0.0;
     for (std::size_t j = 0; j < n; ++j)
-      if (valid[j] != 0) st += t[j];
+      if (mask[j] != 0) st += t[j];
     const double tmean = st / used;
     double sdt = 0.0, stt = 0.0;
     for (std::size_t j = 0; j < n; ++j) {
-      if (valid[j] == 0) continue;
+      if (mask[j] == 0) continue;
       const double dt = t[j] - tmean;
       sdt += (iunits[j] - mean) * dt;
       stt += dt * dt;

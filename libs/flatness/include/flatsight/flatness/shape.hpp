@@ -19,7 +19,9 @@
 ///   centre buckle   max(0, 1 - (u / c)^2), c = `centre_halfwidth`
 ///   quarter buckle  exp(-((|u| - 0.5) / q)^2), q = `quarter_width`
 ///   herringbone     the negative of the quarter pattern (centre and edges long together)
-/// A profile whose range (max - min) is below `flat_range_iu` is "flat" whatever its shape.
+/// A profile whose range (max - min), after a moving average over 2 r + 1 fibres (r = N / 80, so
+/// 5 fibres of 200: fibre-to-fibre noise alone must not look like a defect), is below
+/// `flat_range_iu` is "flat" whatever its shape.
 
 #include <cstdint>
 #include <span>
@@ -36,7 +38,7 @@ struct ShapeParams {
   int polynomial_degree = 4;
   /// Number of zones across the width for `zone_iunits` (actuator zones). 1..64 (IDL MAX_ZONES).
   int zone_count = 5;
-  /// Below this range of I-units (max - min over valid fibres) the profile is flat. The paper's
+  /// Below this range of I-units (max - min of the smoothed valid fibres) the profile is flat. The paper's
   /// smallest defect range is 0-10 I-units and its error dispersion there is +-0.7 I-units:
   /// 3 I-units is well above the measurement noise and below anything a mill corrects. >= 0.
   double flat_range_iu = 3.0;

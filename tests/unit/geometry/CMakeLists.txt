@@ -12,3 +12,7 @@ flatsight_add_test(NAME unit_geometry_calibration_targets
                    SOURCES calibration_targets_test.cpp ${FLATSIGHT_CALIBRATION_TARGETS_SRC}
                    LIBS flatsight::geometry opencv_imgproc opencv_calib3d opencv_imgcodecs)
 target_include_directories(unit_geometry_calibration_targets PRIVATE ${FLATSIGHT_CALIBRATION_TARGETS_INC})
+flatsight_add_test(NAME unit_geometry_intrinsic_calibration
+                   SOURCES intrinsic_calibration_test.cpp ${FLATSIGHT_CALIBRATION_TARGETS_SRC}
+                   LIBS flatsight::geometry opencv_imgproc opencv_calib3d opencv_imgcodecs)
+target_include_directories(unit_geometry_intrinsic_calibration PRIVATE ${FLATSIGHT_CALIBRATION_TARGETS_INC})

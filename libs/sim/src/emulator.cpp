@@ -1,0 +1,783 @@
+#include "flatsight/sim/emulator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+
+#include <opencv2/core.hpp>
+
+#include "random.hpp"
+#include "render_kernels.hpp"
+
+namespace flatsight::sim {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kTwoPi = 2.0 * kPi;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kVisibleFactor = 0.1;
+
+double smoothstep(double e0, double e1, double x) {
+  const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
+  return t * t * (3.0 - 2.0 * t);
+}
+
+// A periodic 1-D random function: independent normal nodes, smooth (cubic Hermite-like)
+// interpolation between them.
+class Noise1D {
+ public:
+  Noise1D() = default;
+  Noise1D(std::uint64_t seed, int nodes) : v_(nodes) {
+    detail::Rng rng(seed);
+    for (double& x : v_) x = rng.normal();
+  }
+  double operator()(double f) const {
+    if (v_.empty()) return 0.0;
+    const double fl = std::floor(f);
+    const double t = f - fl;
+    const long long n = static_cast<long long>(v_.size());
+    long long i = static_cast<long long>(fl) % n;
+    if (i < 0) i += n;
+    const double a = v_[static_cast<std::size_t>(i)];
+    const double b = v_[static_cast<std::size_t>((i + 1) % n)];
+    return a + (b - a) * (t * t * (3.0 - 2.0 * t));
+  }
+
+ private:
+  std::vector<double> v_;
+};
+
+// A periodic 2-D random function on a grid (bilinear), for the reflectance of the strip.
+class Noise2D {
+ public:
+  Noise2D() = default;
+  Noise2D(std::uint64_t seed, int nu, int ns) : nu_(nu), ns_(ns), v_(static_cast<std::size_t>(nu) * ns) {
+    detail::Rng rng(seed);
+    for (float& x : v_) x = static_cast<float>(rng.normal());
+  }
+  double operator()(double fu, double fs) const {
+    if (v_.empty()) return 0.0;
+    const double iu_f = std::floor(fu);
+    const double is_f = std::floor(fs);
+    const double tu = fu - iu_f;
+    const double ts = fs - is_f;
+    long long iu = static_cast<long long>(iu_f) % nu_;
+    if (iu < 0) iu += nu_;
+    long long is = static_cast<long long>(is_f) % ns_;
+    if (is < 0) is += ns_;
+    const long long iu1 = (iu + 1) % nu_;
+    const long long is1 = (is + 1) % ns_;
+    auto at = [&](long long a, long long b) { return static_cast<double>(v_[static_cast<std::size_t>(b * nu_ + a)]); };
+    const double r0 = at(iu, is) + tu * (at(iu1, is) - at(iu, is));
+    const double r1 = at(iu, is1) + tu * (at(iu1, is1) - at(iu, is1));
+    return r0 + ts * (r1 - r0);
+  }
+
+ private:
+  int nu_ = 0, ns_ = 0;
+  std::vector<float> v_;
+};
+
+// Where the strip is at one instant.
+struct StripState {
+  double t = 0.0;
+  double s_m = 0.0;       // strip coordinate at world y = 0
+  double centre_x = 0.0;
+  double flutter = 0.0;
+  double x_left = 0.0;
+};
+
+// The stripe of one instant, per column.
+struct StripeGeometry {
+  std::vector<double> row, x, z;
+  std::vector<std::uint8_t> on_strip;
+  void resize(int w) {
+    row.assign(w, kNaN);
+    x.assign(w, kNaN);
+    z.assign(w, kNaN);
+    on_strip.assign(w, 0);
+  }
+};
+
+struct Spec {
+  double centre = 0.5, span = 0.3, offset_px = 40.0, intensity = 0.4, wobble = 0.0;
+};
+
+}  // namespace
+
+bool FrameTruth::visible(int c) const {
+  return c >= 0 && c < static_cast<int>(row.size()) && std::isfinite(row[c]) &&
+         laser_factor[c] >= kVisibleFactor;
+}
+
+struct StripEmulator::Impl {
+  Scenario sc;
+  std::uint64_t seed;
+  geometry::CameraModel cam;
+  SurfaceModel surface;
+  SpeedProfile speed;
+  StripMotion motion;
+  Velocimeter velo;
+
+  int W = 0, H = 0;
+  int max_dn = 255;
+  int cv_type = CV_8UC1;
+  double tan_a = 1.0;
+  double cam_h = 2000.0, cam_x = 0.0;
+  // Roll-path stripe (z = 0): static.
+  std::vector<double> x_roll, row_roll, dxdcol;
+  // Background.
+  bool ambient_on = false, noise_on = false;
+  int black_dn = 0;
+  std::vector<std::uint8_t> amb8, sig8;
+  std::vector<std::uint16_t> amb16, sig16;
+  std::vector<std::int8_t> noise;  // standard normal * 16, W*H + extra
+  std::size_t noise_extra = 0;
+  // Stripe profile: Phi table.
+  std::vector<double> phi;
+  static constexpr double kPhiRange = 8.0;
+  static constexpr double kPhiStep = 1.0 / 256.0;
+  // Reflectance, degradation, haze.
+  Noise2D refl;
+  Noise1D roll_refl;
+  std::vector<float> degradation;  // over x at 1 mm from degr_x0
+  double degr_x0 = 0.0;
+  Noise1D haze1, haze2;
+  std::vector<Spec> specs;
+  std::vector<float> glow_kernel;
+
+  Impl(const Scenario& s, std::uint64_t sd)
+      : sc(s),
+        seed(sd),
+        cam(geometry::make_installation(s.installation)),
+        surface(s, sd),
+        speed(s.speed),
+        motion(s.strip, sd),
+        velo(s.velocimeter, speed, sd) {
+    W = s.installation.image_width_px;
+    H = s.installation.image_height_px;
+    max_dn = s.camera.bit_depth == 8 ? 255 : (s.camera.bit_depth == 12 ? 4095 : 65535);
+    cv_type = s.camera.bit_depth == 8 ? CV_8UC1 : CV_16UC1;
+    tan_a = std::tan(s.installation.laser_plane.angle_deg * kPi / 180.0);
+    const Eigen::Vector3d centre = cam.camera_centre_world();
+    cam_h = centre.z();
+    cam_x = centre.x();
+    precompute_roll_path();
+    precompute_background();
+    phi.resize(static_cast<std::size_t>(2.0 * kPhiRange / kPhiStep) + 2);
+    for (std::size_t i = 0; i < phi.size(); ++i) {
+      const double x = -kPhiRange + static_cast<double>(i) * kPhiStep;
+      phi[i] = 0.5 * std::erfc(-x / std::sqrt(2.0));
+    }
+    const double step = s.laser.reflectance_length_mm;
+    refl = Noise2D(detail::hash_keys(sd, 0x5245464cULL),
+                   static_cast<int>(std::ceil(s.strip.width_mm / step)) + 2, 4096);
+    roll_refl = Noise1D(detail::hash_keys(sd, 0x524f4c4cULL), 4096);
+    precompute_degradation();
+    const auto& hz = s.adverse.haze;
+    haze1 = Noise1D(detail::hash_keys(sd, 0x48415a31ULL), 512);
+    haze2 = Noise1D(detail::hash_keys(sd, 0x48415a32ULL), 512);
+    const int gr = static_cast<int>(std::ceil(3.0 * hz.glow_sigma_px));
+    glow_kernel.resize(2 * gr + 1);
+    for (int i = -gr; i <= gr; ++i) {
+      glow_kernel[i + gr] = static_cast<float>(std::exp(-0.5 * i * i / (hz.glow_sigma_px * hz.glow_sigma_px)));
+    }
+    detail::Rng rng(detail::hash_keys(sd, 0x53504543ULL));
+    const auto& sp = s.adverse.specular;
+    for (int k = 0; k < sp.count; ++k) {
+      Spec e;
+      e.centre = rng.uniform(0.15, 0.85);
+      e.span = sp.span * rng.uniform(0.6, 1.4);
+      e.offset_px = sp.offset_px * rng.uniform(0.6, 1.4) * (rng.uniform() < 0.5 ? -1.0 : 1.0);
+      e.intensity = sp.intensity * rng.uniform(0.6, 1.2);
+      e.wobble = rng.uniform(0.0, kTwoPi);
+      specs.push_back(e);
+    }
+  }
+
+  // ---- geometry ------------------------------------------------------------------------------
+  void precompute_roll_path() {
+    x_roll.assign(W, kNaN);
+    row_roll.assign(W, kNaN);
+    dxdcol.assign(W, 1.0);
+    auto col_at = [&](double x) -> double {
+      auto p = cam.laser_plane_to_image(x, 0.0);
+      return p ? p->col : kNaN;
+    };
+    const double half = sc.installation.roll_path_width_mm / 2.0 + sc.installation.margin_mm;
+    double x = -half;
+    for (int c = 0; c < W; ++c) {
+      for (int it = 0; it < 50; ++it) {
+        const double c0 = col_at(x);
+        const double d = (col_at(x + 0.5) - col_at(x - 0.5));
+        if (!std::isfinite(c0) || !std::isfinite(d) || d == 0.0) break;
+        const double err = c - c0;
+        x += err / d;
+        if (std::abs(err) < 1e-9) break;
+      }
+      auto p = cam.laser_plane_to_image(x, 0.0);
+      if (p && std::abs(p->col - c) < 1e-6) {
+        x_roll[c] = x;
+        row_roll[c] = p->row;
+        dxdcol[c] = 1.0 / (col_at(x + 0.5) - col_at(x - 0.5));
+      }
+    }
+  }
+
+  StripState state_at(double t) const {
+    StripState st;
+    st.t = t;
+    st.s_m = speed.distance_m(t) - sc.strip.head_gap_m;
+    st.centre_x = motion.centre_x_mm(t);
+    st.flutter = motion.flutter_mm(t);
+    st.x_left = st.centre_x - sc.strip.width_mm / 2.0;
+    return st;
+  }
+
+  // Height z on the laser plane at world x on the strip's top surface (Newton); sigma: strip
+  // coordinate of that point.
+  double solve_z(const StripState& st, double x, double z, double* sigma) const {
+    const double u = x - st.x_left;
+    const double base = sc.strip.thickness_mm + st.flutter;
+    for (int it = 0; it < 6; ++it) {
+      const double y = sc.installation.laser_plane.y0_mm + z * tan_a;
+      const double sg = st.s_m - y / 1000.0;
+      double dh = 0.0;
+      const double h = surface.height_mm(u, sg, &dh);
+      const double g = z - (base + h);
+      const double dz = g / (1.0 + dh * tan_a);
+      z -= dz;
+      if (std::abs(dz) < 1e-10) break;
+    }
+    *sigma = st.s_m - (sc.installation.laser_plane.y0_mm + z * tan_a) / 1000.0;
+    return z;
+  }
+
+  bool on_strip(const StripState& st, double x, double sigma) const {
+    const double u = x - st.x_left;
+    return u >= 0.0 && u <= sc.strip.width_mm && sigma >= 0.0 && sigma <= sc.strip.length_m;
+  }
+
+  bool strip_under_line(const StripState& st) const {
+    return st.s_m >= 0.0 && st.s_m <= sc.strip.length_m;
+  }
+
+  void solve_stripe(const StripState& st, StripeGeometry& g) const {
+    g.resize(W);
+    // The laser line meets the strip only when the line's strip coordinate range (a few mm wide
+    // over the height range) overlaps [0, length].
+    const bool maybe = st.s_m >= -0.5 && st.s_m <= sc.strip.length_m + 0.5;
+    double z = sc.strip.thickness_mm + st.flutter;
+    for (int c = 0; c < W; ++c) {
+      if (!std::isfinite(x_roll[c])) continue;
+      bool hit = false;
+      if (maybe) {
+        double x = cam_x + (x_roll[c] - cam_x) * (cam_h - z) / cam_h;
+        double sigma = 0.0;
+        double row = kNaN;
+        bool ok = false;
+        for (int it = 0; it < 12; ++it) {
+          z = solve_z(st, x, z, &sigma);
+          auto p = cam.laser_plane_to_image(x, z);
+          if (!p) break;
+          row = p->row;
+          const double err = c - p->col;
+          if (std::abs(err) < 1e-7) {
+            ok = true;
+            break;
+          }
+          x += err * dxdcol[c] * (cam_h - z) / cam_h;
+        }
+        if (ok && on_strip(st, x, sigma)) {
+          hit = true;
+          g.x[c] = x;
+          g.z[c] = z;
+          g.row[c] = row;
+          g.on_strip[c] = 1;
+        } else if (!ok) {
+          z = sc.strip.thickness_mm + st.flutter;
+        }
+      }
+      if (!hit) {
+        g.x[c] = x_roll[c];
+        g.z[c] = 0.0;
+        g.row[c] = row_roll[c];
+      }
+    }
+  }
+
+  void fill_truth(double t, const StripState& st, const StripeGeometry& g, FrameTruth& tr) const {
+    tr.stamp_ns = static_cast<std::int64_t>(std::llround(t * 1e9));
+    tr.time_s = t;
+    tr.s_m = st.s_m;
+    tr.speed_mps = speed.speed_mps(t);
+    tr.centre_x_mm = st.centre_x;
+    tr.flutter_mm = st.flutter;
+    tr.strip_present = strip_under_line(st);
+    tr.row.resize(W);
+    tr.x_mm = g.x;
+    tr.z_mm = g.z;
+    tr.on_strip = g.on_strip;
+    for (int c = 0; c < W; ++c) {
+      const double r = g.row[c];
+      tr.row[c] = (std::isfinite(r) && r >= -0.5 && r <= H - 0.5) ? r : kNaN;
+    }
+    const int n = sc.strip.fibres;
+    tr.fibre_x_mm.assign(n, kNaN);
+    tr.fibre_z_mm.assign(n, kNaN);
+    tr.edge_left_x_mm = tr.edge_right_x_mm = tr.edge_left_col = tr.edge_right_col = kNaN;
+    if (!tr.strip_present) return;
+    double z = sc.strip.thickness_mm + st.flutter;
+    for (int j = 0; j < n; ++j) {
+      const double x = st.x_left + surface.fibre_u_mm(j);
+      double sigma = 0.0;
+      z = solve_z(st, x, z, &sigma);
+      if (sigma < 0.0 || sigma > sc.strip.length_m) continue;
+      tr.fibre_x_mm[j] = x;
+      tr.fibre_z_mm[j] = z;
+    }
+    const double base = sc.strip.thickness_mm + st.flutter;
+    for (int side = 0; side < 2; ++side) {
+      const double x = side == 0 ? st.x_left : st.x_left + sc.strip.width_mm;
+      double sigma = 0.0;
+      const double ze = solve_z(st, x, base, &sigma);
+      auto p = cam.laser_plane_to_image(x, ze);
+      (side == 0 ? tr.edge_left_x_mm : tr.edge_right_x_mm) = x;
+      (side == 0 ? tr.edge_left_col : tr.edge_right_col) = p ? p->col : kNaN;
+    }
+  }
+
+  // ---- light ---------------------------------------------------------------------------------
+  void precompute_background() {
+    const auto& am = sc.adverse.ambient;
+    const auto& nz = sc.adverse.noise;
+    ambient_on = am.enabled && am.level > 0.0;
+    noise_on = nz.enabled && (nz.read > 0.0 || nz.shot > 0.0);
+    black_dn = static_cast<int>(std::lround(sc.camera.black_level * max_dn));
+    const std::size_t n = static_cast<std::size_t>(W) * H;
+    std::vector<double> amb(n, 0.0);
+    if (ambient_on) {
+      // Stronger at the centre, falling to edge_ratio at the corners; slightly elongated along
+      // the rows like the filter's angular pass band (the field of view is wider than high).
+      const double cx = (W - 1) / 2.0, cy = (H - 1) / 2.0;
+      for (int r = 0; r < H; ++r) {
+        for (int c = 0; c < W; ++c) {
+          const double dx = (c - cx) / cx, dy = (r - cy) / cy;
+          const double r2 = (dx * dx + dy * dy) / 2.0;  // 1 at the corners
+          const double prof = am.edge_ratio + (1.0 - am.edge_ratio) * std::exp(-3.0 * r2) ;
+          amb[static_cast<std::size_t>(r) * W + c] = am.level * prof;
+        }
+      }
+    }
+    if (sc.camera.bit_depth == 8) {
+      amb8.resize(n);
+      sig8.resize(n);
+    } else {
+      amb16.resize(n);
+      sig16.resize(n);
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const double a = amb[i] * max_dn;
+      double sig = 0.0;
+      if (noise_on) {
+        const double signal = sc.camera.black_level + amb[i];  // full scale
+        sig = std::sqrt(nz.read * nz.read + nz.shot * signal) * max_dn;
+      }
+      if (sc.camera.bit_depth == 8) {
+        amb8[i] = static_cast<std::uint8_t>(std::clamp(std::lround(a), 0L, 255L));
+        sig8[i] = static_cast<std::uint8_t>(std::clamp(std::lround(sig * 8.0), 0L, 255L));
+      } else {
+        amb16[i] = static_cast<std::uint16_t>(std::clamp(std::lround(a), 0L, 65535L));
+        sig16[i] = static_cast<std::uint16_t>(std::clamp(std::lround(sig * 8.0), 0L, 65535L));
+      }
+    }
+    // The noise table: one frame plus half a frame, read at a random offset per frame. Any
+    // window is a set of independent normals; frames overlap in the table only shifted, so the
+    // noise of a pixel is uncorrelated from frame to frame.
+    noise_extra = n / 2;
+    noise.resize(n + noise_extra + 4096);
+    detail::Rng rng(detail::hash_keys(seed, 0x4e4f495345ULL));
+    for (auto& v : noise) {
+      v = static_cast<std::int8_t>(std::clamp(std::lround(16.0 * rng.normal()), -127L, 127L));
+    }
+  }
+
+  double ambient_gain(double t) const {
+    const auto& am = sc.adverse.ambient;
+    const double w = kTwoPi / am.period_s;
+    const double g = 1.0 + am.variation * (0.7 * std::sin(w * t) + 0.3 * std::sin(3.1 * w * t + 1.3));
+    return std::clamp(g, 0.0, 255.0 / 128.0);
+  }
+
+  void precompute_degradation() {
+    const auto& dg = sc.adverse.laser_degradation;
+    const double half = sc.installation.roll_path_width_mm / 2.0 + sc.installation.margin_mm + 300.0;
+    degr_x0 = -half;
+    degradation.assign(static_cast<std::size_t>(2.0 * half) + 2, 1.0f);
+    if (!dg.enabled) return;
+    detail::Rng rng(detail::hash_keys(seed, 0x44454752ULL));
+    const double span = sc.installation.roll_path_width_mm / 2.0;
+    std::vector<double> factor(degradation.size(), 1.0);
+    auto apply = [&](double centre, double width, double floor_v, double soft) {
+      for (std::size_t i = 0; i < factor.size(); ++i) {
+        const double x = degr_x0 + static_cast<double>(i);
+        const double d = std::abs(x - centre) - width / 2.0;
+        const double inside = 1.0 - smoothstep(-soft, soft, d);  // 1 inside, 0 outside
+        factor[i] *= 1.0 - inside * (1.0 - floor_v);
+      }
+    };
+    for (int k = 0; k < dg.weak; ++k) {
+      apply(rng.uniform(-span, span), dg.weak_width_mm * rng.uniform(0.6, 1.4), dg.weak_factor,
+            0.2 * dg.weak_width_mm);
+    }
+    for (int k = 0; k < dg.gaps; ++k) {
+      apply(rng.uniform(-span * 0.9, span * 0.9), dg.gap_width_mm * rng.uniform(0.6, 1.4), 0.0,
+            std::min(3.0, 0.1 * dg.gap_width_mm));
+    }
+    for (std::size_t i = 0; i < factor.size(); ++i) degradation[i] = static_cast<float>(factor[i]);
+  }
+
+  double degradation_at(double x) const {
+    const double f = x - degr_x0;
+    const auto i = static_cast<long long>(std::floor(f));
+    if (i < 0 || i + 1 >= static_cast<long long>(degradation.size())) return 1.0;
+    const double t = f - static_cast<double>(i);
+    return degradation[i] + t * (degradation[i + 1] - degradation[i]);
+  }
+
+  // Cloud density in [0, 1] at world x and time t.
+  double cloud(double x, double t) const {
+    const auto& hz = sc.adverse.haze;
+    const double shift = hz.drift_mps * t * 1000.0;
+    const double step = hz.cloud_size_mm / 2.0;
+    const double n = 0.65 * haze1((x - shift) / step) + 0.35 * haze2((x + 0.6 * shift) / (0.6 * step) + 0.2 * t);
+    return smoothstep(0.0, 1.2, n);
+  }
+
+  double phi_at(double x) const {
+    const double f = (x + kPhiRange) / kPhiStep;
+    if (f <= 0.0) return 0.0;
+    const auto i = static_cast<std::size_t>(f);
+    if (i + 1 >= phi.size()) return 1.0;
+    const double t = f - static_cast<double>(i);
+    return phi[i] + t * (phi[i + 1] - phi[i]);
+  }
+
+  template <class T>
+  static void add(T* p, double v, int maxv) {
+    const long iv = std::lround(v);
+    long r = static_cast<long>(*p) + iv;
+    r = r < 0 ? 0 : (r > maxv ? maxv : r);
+    *p = static_cast<T>(r);
+  }
+
+  // Adds a Gaussian line profile of peak `amp_dn` (continuous profile) centred on `mu`, integrated
+  // over each pixel, into column c; with shot noise when `shot` > 0.
+  template <class T>
+  void draw_profile(cv::Mat& img, int c, double mu, double sigma, double amp_dn, double shot,
+                    const std::int8_t*& nz) const {
+    if (!(amp_dn > 0.0) || !std::isfinite(mu)) return;
+    const int r0 = std::max(0, static_cast<int>(std::floor(mu - 4.0 * sigma)));
+    const int r1 = std::min(H - 1, static_cast<int>(std::ceil(mu + 4.0 * sigma)));
+    if (r0 > r1) return;
+    const double scale = amp_dn * sigma * std::sqrt(kTwoPi);
+    const double inv = 1.0 / sigma;
+    double lo = phi_at((r0 - 0.5 - mu) * inv);
+    for (int r = r0; r <= r1; ++r) {
+      const double hi = phi_at((r + 0.5 - mu) * inv);
+      double v = scale * (hi - lo);
+      lo = hi;
+      if (shot > 0.0 && v > 0.0) v += std::sqrt(shot * v * max_dn) * (*nz++) * (1.0 / 16.0);
+      add(img.ptr<T>(r) + c, v, max_dn);
+    }
+  }
+
+  template <class T>
+  void render(double t, cv::Mat& img, FrameTruth& tr) const {
+    const std::int64_t stamp = static_cast<std::int64_t>(std::llround(t * 1e9));
+    detail::Rng rng(detail::hash_keys(seed, static_cast<std::uint64_t>(stamp), 0x4652414dULL));
+    const auto& adv = sc.adverse;
+
+    // Geometry: mid-exposure (truth), and the ends of the exposure for motion blur.
+    const StripState st = state_at(t);
+    StripeGeometry g;
+    solve_stripe(st, g);
+    fill_truth(t, st, g, tr);
+    const bool blur = adv.motion_blur.enabled;
+    const int samples = blur ? adv.motion_blur.samples : 1;
+    StripeGeometry g0, g1;
+    if (blur) {
+      const double half = adv.motion_blur.exposure_us * 0.5e-6;
+      solve_stripe(state_at(t - half), g0);
+      solve_stripe(state_at(t + half), g1);
+    }
+
+    // Background: stray light and sensor noise from the precomputed tables.
+    const int n = W * H;
+    const int gain_q = ambient_on ? static_cast<int>(std::lround(ambient_gain(t) * 128.0)) : 0;
+    const std::size_t off = noise_on ? static_cast<std::size_t>(rng.next() % noise_extra) : 0;
+    T* out = img.ptr<T>(0);
+    if constexpr (sizeof(T) == 1) {
+      if (noise_on) {
+        detail::background_u8(out, amb8.data(), sig8.data(), noise.data() + off, n, black_dn, gain_q);
+      } else if (ambient_on) {
+        detail::ambient_u8(out, amb8.data(), n, black_dn, gain_q);
+      } else {
+        std::memset(out, black_dn, static_cast<std::size_t>(n));
+      }
+    } else {
+      if (noise_on) {
+        detail::background_u16(out, amb16.data(), sig16.data(), noise.data() + off, n, black_dn,
+                               gain_q, max_dn);
+      } else if (ambient_on) {
+        detail::ambient_u16(out, amb16.data(), n, black_dn, gain_q, max_dn);
+      } else {
+        std::fill(out, out + n, static_cast<T>(black_dn));
+      }
+    }
+
+    // Light of the stripe per column.
+    const double peak = sc.laser.peak * (adv.saturation.enabled ? adv.saturation.gain : 1.0) * max_dn;
+    const double shot = noise_on ? adv.noise.shot : 0.0;
+    const std::int8_t* nz = noise.data() + static_cast<std::size_t>(rng.next() % noise_extra);
+    const double sigma = sc.laser.stripe_sigma_px;
+    const auto& hz = adv.haze;
+    tr.laser_factor.resize(W);
+    std::vector<double> amp(W, 0.0);
+    std::vector<double> amp_clear(W, 0.0);  // before the haze's attenuation
+    std::vector<double> cl(W, 0.0);
+    const double refl_step = sc.laser.reflectance_length_mm;
+    for (int c = 0; c < W; ++c) {
+      if (!std::isfinite(g.row[c])) continue;
+      const double x = g.x[c];
+      double reflectance;
+      if (g.on_strip[c]) {
+        double sigma_s = st.s_m - (sc.installation.laser_plane.y0_mm + g.z[c] * tan_a) / 1000.0;
+        reflectance = sc.laser.strip_reflectance *
+               std::max(0.0, 1.0 + sc.laser.reflectance_variation *
+                                       refl((x - st.x_left) / refl_step, sigma_s * 1000.0 / refl_step));
+      } else {
+        reflectance = sc.laser.roll_path_reflectance * std::max(0.0, 1.0 + 0.12 * roll_refl((x + 5000.0) / 40.0));
+      }
+      double factor = adv.laser_degradation.enabled ? degradation_at(x) : 1.0;
+      amp_clear[c] = peak * reflectance * factor;
+      if (hz.enabled) {
+        cl[c] = cloud(x, t);
+        factor *= 1.0 - hz.attenuation * cl[c];
+      }
+      tr.laser_factor[c] = static_cast<float>(factor);
+      amp[c] = peak * reflectance * factor;
+    }
+
+    // The stripe (sub-exposures when blurred: quadratic through start, middle and end rows).
+    for (int c = 0; c < W; ++c) {
+      if (!(amp[c] > 0.0)) continue;
+      if (samples == 1) {
+        draw_profile<T>(img, c, g.row[c], sigma, amp[c], shot, nz);
+        continue;
+      }
+      const double ra = g0.row[c], rm = g.row[c], rb = g1.row[c];
+      const bool smooth = std::isfinite(ra) && std::isfinite(rb) && g0.on_strip[c] == g.on_strip[c] &&
+                          g1.on_strip[c] == g.on_strip[c];
+      for (int k = 0; k < samples; ++k) {
+        const double tau = -1.0 + (2.0 * k + 1.0) / samples;  // in (-1, 1)
+        const double r = smooth ? rm + 0.5 * tau * (rb - ra) + 0.5 * tau * tau * (ra - 2.0 * rm + rb) : rm;
+        draw_profile<T>(img, c, r, sigma, amp[c] / samples, shot, nz);
+      }
+    }
+
+    // Specular secondary stripes: fainter displaced copies on the strip.
+    if (adv.specular.enabled) {
+      for (std::size_t k = 0; k < specs.size(); ++k) {
+        const Spec& e = specs[k];
+        const double centre = (e.centre + 0.05 * std::sin(kTwoPi * t / (4.0 + k) + e.wobble)) * W;
+        const double half = 0.5 * e.span * W;
+        const int c0 = std::max(0, static_cast<int>(centre - half));
+        const int c1 = std::min(W - 1, static_cast<int>(centre + half));
+        for (int c = c0; c <= c1; ++c) {
+          if (!g.on_strip[c] || !(amp[c] > 0.0)) continue;
+          const double w = std::sin(kPi * (c - (centre - half)) / (2.0 * half));
+          const double off_px = e.offset_px * (1.0 + 0.25 * std::sin(kTwoPi * c / W * 1.7 + e.wobble));
+          draw_profile<T>(img, c, g.row[c] + off_px, sigma * 1.6, amp[c] * e.intensity * w * w, shot, nz);
+        }
+      }
+    }
+
+    // Haze glow: light scattered around the stripe inside the clouds.
+    if (hz.enabled && hz.glow > 0.0) {
+      const int gr = static_cast<int>(glow_kernel.size() / 2);
+      for (int c = 0; c < W; ++c) {
+        const double a = hz.glow * cl[c] * amp_clear[c];
+        if (!(a >= 0.5) || !std::isfinite(g.row[c])) continue;
+        const int rc = static_cast<int>(std::lround(g.row[c]));
+        const int r0 = std::max(0, rc - gr), r1 = std::min(H - 1, rc + gr);
+        for (int r = r0; r <= r1; ++r) add(img.ptr<T>(r) + c, a * glow_kernel[r - rc + gr], max_dn);
+      }
+    }
+
+    // Bright spots (scale) and streaks (sparks).
+    if (adv.spots.enabled) {
+      const auto& sp = adv.spots;
+      const int count = rng.poisson(sp.spots_per_frame);
+      for (int k = 0; k < count; ++k) {
+        const double cx = rng.uniform(0.0, W - 1.0), cy = rng.uniform(0.0, H - 1.0);
+        const double rad = sp.spot_radius_px * rng.uniform(0.5, 1.5);
+        const double a = sp.intensity * rng.uniform(0.3, 1.0) * max_dn;
+        const int ext = static_cast<int>(std::ceil(3.0 * rad));
+        for (int r = std::max(0, static_cast<int>(cy) - ext); r <= std::min(H - 1, static_cast<int>(cy) + ext); ++r) {
+          T* row = img.ptr<T>(r);
+          for (int c = std::max(0, static_cast<int>(cx) - ext); c <= std::min(W - 1, static_cast<int>(cx) + ext); ++c) {
+            const double d2 = ((c - cx) * (c - cx) + (r - cy) * (r - cy)) / (rad * rad);
+            if (d2 < 9.0) add(row + c, a * std::exp(-0.5 * d2), max_dn);
+          }
+        }
+      }
+      const int streaks = rng.poisson(sp.streaks_per_frame);
+      for (int k = 0; k < streaks; ++k) {
+        const double x0 = rng.uniform(0.0, W - 1.0), y0 = rng.uniform(0.0, H - 1.0);
+        const double ang = rng.uniform(0.0, kTwoPi);
+        const double len = sp.streak_length_px * rng.uniform(0.5, 1.5);
+        const double a = sp.intensity * rng.uniform(0.4, 1.0) * max_dn;
+        const double dx = std::cos(ang), dy = std::sin(ang);
+        // A spark trail: bright head fading along the trail, about 1.5 px wide.
+        for (double l = 0.0; l <= len; l += 0.5) {
+          const double px = x0 + dx * l, py = y0 + dy * l;
+          const double fade = 0.25 + 0.75 * (l / len);
+          const int ic = static_cast<int>(std::lround(px)), ir = static_cast<int>(std::lround(py));
+          for (int r = ir - 1; r <= ir + 1; ++r) {
+            if (r < 0 || r >= H) continue;
+            T* row = img.ptr<T>(r);
+            for (int c = ic - 1; c <= ic + 1; ++c) {
+              if (c < 0 || c >= W) continue;
+              const double d2 = (c - px) * (c - px) + (r - py) * (r - py);
+              add(row + c, 0.3 * a * fade * std::exp(-d2 / 0.5), max_dn);
+            }
+          }
+        }
+      }
+    }
+  }
+
+  IntervalTruth interval(double s0, double s1, int index) const {
+    IntervalTruth it;
+    it.index = index;
+    it.s0_m = s0;
+    it.s1_m = s1;
+    const int n = sc.strip.fibres;
+    it.fibre_x_mm.resize(n);
+    it.length_m.resize(n);
+    it.iunits.resize(n);
+    it.target_iunits.resize(n);
+    const double flat = s1 - s0;
+    for (int j = 0; j < n; ++j) {
+      const double u = surface.fibre_u_mm(j);
+      it.fibre_x_mm[j] = u - sc.strip.width_mm / 2.0;
+      it.length_m[j] = surface.fibre_length_m(u, s0, s1, sc.integration.sample_mm);
+      it.iunits[j] = (it.length_m[j] - flat) / flat * 1e5;
+      it.target_iunits[j] = surface.target_iunits(u);
+    }
+    return it;
+  }
+};
+
+StripEmulator::StripEmulator(const Scenario& scenario, std::uint64_t seed) {
+  if (auto why = scenario.validate()) throw std::invalid_argument("scenario: " + *why);
+  impl_ = std::make_unique<Impl>(scenario, seed);
+}
+StripEmulator::~StripEmulator() = default;
+StripEmulator::StripEmulator(StripEmulator&&) noexcept = default;
+StripEmulator& StripEmulator::operator=(StripEmulator&&) noexcept = default;
+
+const Scenario& StripEmulator::scenario() const { return impl_->sc; }
+std::uint64_t StripEmulator::seed() const { return impl_->seed; }
+const geometry::CameraModel& StripEmulator::camera() const { return impl_->cam; }
+const SurfaceModel& StripEmulator::surface() const { return impl_->surface; }
+int StripEmulator::image_type() const { return impl_->cv_type; }
+int StripEmulator::max_value() const { return impl_->max_dn; }
+
+EmulatedFrame StripEmulator::render_at(double time_s) const {
+  EmulatedFrame f;
+  render_into(time_s, f.image, f.truth);
+  return f;
+}
+
+void StripEmulator::render_into(double time_s, cv::Mat& image, FrameTruth& truth) const {
+  const Impl& m = *impl_;
+  if (image.rows != m.H || image.cols != m.W || image.type() != m.cv_type || !image.isContinuous()) {
+    image.create(m.H, m.W, m.cv_type);
+  }
+  if (m.cv_type == CV_8UC1) {
+    m.render<std::uint8_t>(time_s, image, truth);
+  } else {
+    m.render<std::uint16_t>(time_s, image, truth);
+  }
+}
+
+FrameTruth StripEmulator::truth_at(double time_s) const {
+  FrameTruth tr;
+  const StripState st = impl_->state_at(time_s);
+  StripeGeometry g;
+  impl_->solve_stripe(st, g);
+  impl_->fill_truth(time_s, st, g, tr);
+  tr.laser_factor.assign(impl_->W, 1.0f);
+  for (int c = 0; c < impl_->W; ++c) {
+    if (!std::isfinite(g.x[c])) continue;
+    double f = impl_->sc.adverse.laser_degradation.enabled ? impl_->degradation_at(g.x[c]) : 1.0;
+    if (impl_->sc.adverse.haze.enabled) f *= 1.0 - impl_->sc.adverse.haze.attenuation * impl_->cloud(g.x[c], time_s);
+    tr.laser_factor[c] = static_cast<float>(f);
+  }
+  return tr;
+}
+
+SpeedReading StripEmulator::velocimeter_at(double time_s) const { return impl_->velo.at(time_s); }
+double StripEmulator::true_speed_mps(double time_s) const { return impl_->speed.speed_mps(time_s); }
+double StripEmulator::s_m(double time_s) const {
+  return impl_->speed.distance_m(time_s) - impl_->sc.strip.head_gap_m;
+}
+bool StripEmulator::strip_present_at(double time_s) const {
+  const double s = s_m(time_s);
+  return s >= 0.0 && s <= impl_->sc.strip.length_m;
+}
+
+int StripEmulator::interval_count() const {
+  const auto& g = impl_->sc.integration;
+  const double l = impl_->sc.strip.length_m;
+  if (g.length_m > l) return 0;
+  return static_cast<int>(std::floor((l - g.length_m) / g.step_m + 1e-9)) + 1;
+}
+
+std::pair<double, double> StripEmulator::interval_bounds(int k) const {
+  const auto& g = impl_->sc.integration;
+  return {k * g.step_m, k * g.step_m + g.length_m};
+}
+
+int StripEmulator::intervals_completed_by(double time_s) const {
+  const auto& g = impl_->sc.integration;
+  const double s = s_m(time_s);
+  if (s < g.length_m) return 0;
+  const int k = static_cast<int>(std::floor((s - g.length_m) / g.step_m + 1e-12)) + 1;
+  return std::min(k, interval_count());
+}
+
+IntervalTruth StripEmulator::interval_truth(int k) const {
+  const auto [s0, s1] = interval_bounds(k);
+  return impl_->interval(s0, s1, k);
+}
+
+IntervalTruth StripEmulator::interval_truth(double s0_m, double s1_m) const {
+  return impl_->interval(s0_m, s1_m, -1);
+}
+
+double StripEmulator::next_frame_time_s(double time_s) const {
+  const auto& c = impl_->sc.camera;
+  double rate = c.frame_rate_hz;
+  if (c.frames_per_m > 0.0) {
+    rate = std::clamp(true_speed_mps(time_s) * c.frames_per_m, c.min_fps, c.max_fps);
+  }
+  return time_s + 1.0 / rate;
+}
+
+}  // namespace flatsight::sim

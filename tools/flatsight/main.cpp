@@ -17,9 +17,6 @@ int main(int argc, char** argv) {
   add_echo_verb(app, exit_code);
   add_health_verb(app, exit_code);
   // Verbs of the measurement libraries are registered below.
-  add_flatness_verb(app, exit_code);
-  add_map_verb(app, exit_code);
-  add_extract_verb(app, exit_code);
   add_simulate_verb(app, exit_code);
 
   try {

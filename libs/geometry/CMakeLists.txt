@@ -4,6 +4,7 @@ add_library(flatsight_geometry STATIC
   src/laser_lut.cpp
   src/calibration_file.cpp
   src/intrinsic_calibration.cpp
+  src/laser_plane_calibration.cpp
 )
 add_library(flatsight::geometry ALIAS flatsight_geometry)
 target_include_directories(flatsight_geometry PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -16,3 +16,7 @@ flatsight_add_test(NAME unit_geometry_intrinsic_calibration
                    SOURCES intrinsic_calibration_test.cpp ${FLATSIGHT_CALIBRATION_TARGETS_SRC}
                    LIBS flatsight::geometry opencv_imgproc opencv_calib3d opencv_imgcodecs)
 target_include_directories(unit_geometry_intrinsic_calibration PRIVATE ${FLATSIGHT_CALIBRATION_TARGETS_INC})
+flatsight_add_test(NAME unit_geometry_laser_plane_calibration
+                   SOURCES laser_plane_calibration_test.cpp ${FLATSIGHT_CALIBRATION_TARGETS_SRC}
+                   LIBS flatsight::geometry opencv_imgproc opencv_calib3d opencv_imgcodecs)
+target_include_directories(unit_geometry_laser_plane_calibration PRIVATE ${FLATSIGHT_CALIBRATION_TARGETS_INC})

@@ -4,12 +4,15 @@ add_executable(flatsight
   verb_topics.cpp
   verb_echo.cpp
   verb_health.cpp
+  verb_flatness.cpp
+  verb_map.cpp
   verb_simulate.cpp)
 target_include_directories(flatsight PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flatsight PRIVATE
   flatsight::dds
   flatsight::common
   CLI11::CLI11
+  flatsight::flatness
   flatsight::geometry
   flatsight::sim
   opencv_imgcodecs)

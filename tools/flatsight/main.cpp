@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
   add_echo_verb(app, exit_code);
   add_health_verb(app, exit_code);
   // Verbs of the measurement libraries are registered below.
+  add_flatness_verb(app, exit_code);
+  add_map_verb(app, exit_code);
   add_simulate_verb(app, exit_code);
 
   try {

@@ -241,11 +241,11 @@ bool MapRenderParams::validate(std::string* error) const {
 
 namespace {
 
-// 1, 2, 2.5, 5 x 10^k at or above v.
+// 1, 2, 2.5, 5, 7.5 x 10^k at or above v.
 double nice_ceil(double v) {
   if (!(v > 0.0)) return 1.0;
   const double e = std::pow(10.0, std::floor(std::log10(v)));
-  for (double m : {1.0, 2.0, 2.5, 5.0, 10.0})
+  for (double m : {1.0, 2.0, 2.5, 5.0, 7.5, 10.0})
     if (m * e >= v * (1.0 - 1e-12)) return m * e;
   return 10.0 * e;
 }
@@ -382,7 +382,7 @@ bool render_map_png(const FlatnessMap& map, const MapRenderParams& params, const
 
     const std::string title = "Strip " + (map.strip_id.empty() ? std::string("(no id)") : map.strip_id) +
                               ": flatness map, " + std::to_string(rows) + " profiles, " + std::to_string(n) +
-                              " fibres, max " + fmt(std::round(hi * 10.0) / 10.0) + " I";
+                              " fibres, max " + fmt(std::round(hi * 10.0) / 10.0) + " I-units";
     text(img, title, cv::Point(ml, 30), 0.6);
     if (!cv::imwrite(path, img)) return set_error(error, path + ": cannot write the PNG");
   } catch (const cv::Exception& e) {

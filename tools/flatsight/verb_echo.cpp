@@ -12,6 +12,7 @@
 
 #include "dds_options.hpp"
 #include "flatsight/dds/endpoints.hpp"
+#include "flatsight/dds/frame_type.hpp"
 #include "flatsight/dds/json.hpp"
 #include "flatsight/dds/signals.hpp"
 #include "verbs.hpp"
@@ -76,7 +77,7 @@ void add_echo_verb(CLI::App& app, int& exit_code) {
       return;
     }
     const std::string& t = options->topic;
-    if (t == dds::kFramesTopic) exit_code = echo<idl::FramePubSubType>(*participant, *options);
+    if (t == dds::kFramesTopic) exit_code = echo<dds::FrameTypeSupport>(*participant, *options);
     else if (t == dds::kSpeedTopic) exit_code = echo<idl::SpeedSamplePubSubType>(*participant, *options);
     else if (t == dds::kStripProfilesTopic) exit_code = echo<idl::StripProfilePubSubType>(*participant, *options);
     else if (t == dds::kFlatnessProfilesTopic) exit_code = echo<idl::FlatnessProfilePubSubType>(*participant, *options);

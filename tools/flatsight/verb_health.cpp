@@ -1,4 +1,5 @@
 // flatsight health: a table of the live services, from flatsight/health.
+#include <algorithm>
 #include <cstdio>
 #include <map>
 #include <string>
@@ -48,8 +49,10 @@ void add_health_verb(CLI::App& app, int& exit_code) {
                   "PROC p50", "PROC p99", "LAT p50", "LAT p99", "COUNTERS / MESSAGE");
       for (const auto& [key, h] : last) {
         std::string counters;
-        for (const auto& c : h.counters()) {
-          counters += (counters.empty() ? "" : " ") + c.name().to_string() + "=" + std::to_string(c.value());
+        const auto n = std::min(h.counter_names().size(), h.counter_values().size());
+        for (std::size_t i = 0; i < n; ++i) {
+          counters += (counters.empty() ? "" : " ") + h.counter_names()[i].to_string() + "=" +
+                      std::to_string(h.counter_values()[i]);
         }
         if (h.message().size() > 0) counters += "  [" + h.message().to_string() + "]";
         std::printf("%-14s %-16s %7u %-8s %8.0fus %8.0fus %8.0fus %8.0fus  %s\n", h.service().c_str(),

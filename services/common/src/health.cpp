@@ -80,11 +80,9 @@ void HealthPublisher::publish_now() {
     health.state(static_cast<idl::HealthState>(state_));
     health.message(clip(message_, 256));
     for (const auto& [name, value] : counters_) {
-      if (health.counters().size() >= idl::HEALTH_MAX_COUNTERS) break;
-      idl::Counter counter;
-      counter.name(clip(name, 48));
-      counter.value(value);
-      health.counters().push_back(counter);
+      if (health.counter_names().size() >= idl::HEALTH_MAX_COUNTERS) break;
+      health.counter_names().push_back(clip(name, 48));
+      health.counter_values().push_back(value);
     }
   }
   const auto processing = processing_.summary();

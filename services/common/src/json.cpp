@@ -1,5 +1,6 @@
 #include "flatsight/dds/json.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace flatsight::dds {
@@ -177,7 +178,8 @@ json to_json(const idl::RecorderStatus& s) {
 
 json to_json(const idl::Health& h) {
   json counters = json::object();
-  for (const auto& c : h.counters()) counters[c.name().to_string()] = c.value();
+  const auto n = std::min(h.counter_names().size(), h.counter_values().size());
+  for (std::size_t i = 0; i < n; ++i) counters[h.counter_names()[i].to_string()] = h.counter_values()[i];
   return {{"service", h.service()},
           {"host", h.host()},
           {"pid", h.pid()},

@@ -23,8 +23,14 @@ std::string format_double(double v) {
   return s;
 }
 
+std::string format_plain(double v) {
+  char buf[64];
+  auto res = std::to_chars(buf, buf + sizeof(buf), v);
+  return std::string(buf, res.ptr);
+}
+
 std::string format_range(double lo, double hi, bool lo_open) {
-  return std::string(lo_open ? "(" : "[") + format_double(lo) + ", " + format_double(hi) + "]";
+  return std::string(lo_open ? "(" : "[") + format_plain(lo) + ", " + format_plain(hi) + "]";
 }
 
 std::string describe(const YAML::Node& node) {

@@ -1,1 +1,4 @@
 add_subdirectory(common)
+add_subdirectory(extraction)
+add_subdirectory(integration)
+add_subdirectory(acquisition)

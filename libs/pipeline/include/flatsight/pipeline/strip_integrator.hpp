@@ -1,0 +1,113 @@
+#pragma once
+/// Interframe processing as the integration service and the offline tools run it: strip head and
+/// tail detection, fibres across the tracked strip (libs/flatness sample_fibres), the streaming
+/// eq. (9) integrator, and the strip's flatness map and summary at its tail.
+///
+/// The same calls in the same order give bit-identical profiles, live or replayed.
+
+#include <cstdint>
+#include <deque>
+#include <string>
+#include <vector>
+
+#include "flatsight/flatness/fibres.hpp"
+#include "flatsight/flatness/integration.hpp"
+#include "flatsight/flatness/map.hpp"
+#include "flatsight/pipeline/frame_processor.hpp"
+
+namespace flatsight::pipeline {
+
+struct StripIntegratorParams {
+  flatness::FibreLayoutParams layout;
+  flatness::IntegrationParams integration;
+  /// Consecutive frames with the strip present that make a head (a strip starts). >= 1.
+  int head_frames = 3;
+  /// Consecutive frames without the strip that make a tail (the strip ends). >= 1.
+  int tail_frames = 10;
+  /// Strip ids are "<prefix>-<n>" (n from 1) unless set_next_strip_id() gave one (from the PLC).
+  std::string strip_id_prefix = "strip";
+  /// Speed samples kept while no strip is under the laser (fed to the next strip), ns.
+  std::int64_t speed_history_ns = 2'000'000'000;
+  bool validate(std::string* error) const;
+};
+
+/// Strip head in / tail out, with the summary and the map at the tail.
+struct StripEventData {
+  enum class Kind { kHeadIn, kTailOut };
+  Kind kind = Kind::kHeadIn;
+  std::string strip_id;
+  std::int64_t stamp_ns = 0;
+  double length_m = 0.0;        ///< measured length so far (tail: the whole strip)
+  double width_mm = 0.0;        ///< mean tracked width
+  std::uint32_t intervals = 0;  ///< profiles published for the strip
+  double mean_abs_iunits = 0.0; ///< over the valid fibres of every profile
+  double max_iunits = 0.0;
+  flatness::FlatnessMap map;    ///< the strip's map (tail only)
+};
+
+class StripIntegrator {
+ public:
+  /// Throws std::invalid_argument when params fail validate() (start-up code).
+  explicit StripIntegrator(const StripIntegratorParams& params);
+
+  /// The id of the next strip (e.g. the coil number from the PLC); used once.
+  void set_next_strip_id(std::string id);
+  /// A speed reading; invalid readings are not integrated (counted).
+  void add_speed(std::int64_t stamp_ns, double speed_mps, bool valid) noexcept;
+  /// One frame's strip profile. May complete profiles and events.
+  void add_profile(const StripProfileData& profile) noexcept;
+  /// End of input: a strip under way ends (its last incomplete interval is not published).
+  void finish(std::int64_t stamp_ns) noexcept;
+
+  bool pop_profile(flatness::FlatnessProfile& out) noexcept;
+  bool pop_event(StripEventData& out) noexcept;
+
+  bool strip_active() const { return active_; }
+  const std::string& strip_id() const { return strip_id_; }
+  std::uint64_t frames() const { return frames_; }
+  std::uint64_t speed_invalid() const { return speed_invalid_; }
+  std::uint64_t strips() const { return strips_; }
+  const flatness::FlatnessIntegrator& integrator() const { return integrator_; }
+
+ private:
+  struct Sampled {
+    std::uint64_t seq = 0;
+    std::int64_t stamp_ns = 0;
+    std::vector<double> heights;
+    std::vector<std::uint8_t> valid;
+    std::vector<float> x;
+    double width_mm = 0.0;
+  };
+  void sample(const StripProfileData& profile, bool present, Sampled& out) noexcept;
+  void begin(std::int64_t stamp_ns) noexcept;
+  void end(std::int64_t stamp_ns) noexcept;
+  void feed(const Sampled& s) noexcept;
+  void drain() noexcept;
+
+  StripIntegratorParams params_;
+  flatness::FlatnessIntegrator integrator_;
+  bool active_ = false;
+  std::string strip_id_;
+  std::string next_id_;
+  std::uint64_t strips_ = 0;
+  std::uint64_t frames_ = 0;
+  std::uint64_t speed_invalid_ = 0;
+  int present_run_ = 0;
+  int absent_run_ = 0;
+  std::deque<Sampled> head_buffer_;
+  std::deque<std::pair<std::int64_t, double>> speed_history_;
+  Sampled scratch_;
+  // Strip summary.
+  double width_sum_ = 0.0;
+  std::uint64_t width_count_ = 0;
+  double abs_sum_ = 0.0;
+  std::uint64_t abs_count_ = 0;
+  double max_iu_ = 0.0;
+  std::uint32_t intervals_ = 0;
+  double length_m_ = 0.0;
+  flatness::FlatnessMap map_;
+  std::deque<flatness::FlatnessProfile> profiles_;
+  std::deque<StripEventData> events_;
+};
+
+}  // namespace flatsight::pipeline

@@ -1,0 +1,197 @@
+#include "flatsight/pipeline/strip_integrator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace flatsight::pipeline {
+
+bool StripIntegratorParams::validate(std::string* error) const {
+  auto fail = [error](const std::string& m) {
+    if (error != nullptr) *error = m;
+    return false;
+  };
+  if (!layout.validate(error)) return false;
+  if (!integration.validate(error)) return false;
+  if (layout.fibre_count != integration.fibre_count) {
+    return fail("fibres: the layout and the integration must use the same number of fibres");
+  }
+  if (head_frames < 1) return fail("head_frames: expected an integer >= 1");
+  if (tail_frames < 1) return fail("tail_frames: expected an integer >= 1");
+  if (strip_id_prefix.empty() || strip_id_prefix.size() > 40) {
+    return fail("strip_id_prefix: expected 1 to 40 characters");
+  }
+  if (speed_history_ns <= 0) return fail("speed_history_ns: expected a positive duration");
+  return true;
+}
+
+namespace {
+const StripIntegratorParams& checked(const StripIntegratorParams& p) {
+  std::string error;
+  if (!p.validate(&error)) throw std::invalid_argument(error);
+  return p;
+}
+}  // namespace
+
+StripIntegrator::StripIntegrator(const StripIntegratorParams& params)
+    : params_(checked(params)), integrator_(params.integration) {}
+
+void StripIntegrator::set_next_strip_id(std::string id) { next_id_ = std::move(id); }
+
+void StripIntegrator::add_speed(std::int64_t stamp_ns, double speed_mps, bool valid) noexcept {
+  if (!valid) {
+    ++speed_invalid_;
+    return;
+  }
+  if (active_) {
+    integrator_.add_speed(stamp_ns, speed_mps);
+    return;
+  }
+  speed_history_.emplace_back(stamp_ns, speed_mps);
+  while (!speed_history_.empty() && speed_history_.front().first < stamp_ns - params_.speed_history_ns) {
+    speed_history_.pop_front();
+  }
+}
+
+void StripIntegrator::sample(const StripProfileData& profile, bool present, Sampled& out) noexcept {
+  const auto n = static_cast<std::size_t>(params_.layout.fibre_count);
+  out.seq = profile.frame_seq;
+  out.stamp_ns = profile.stamp_ns;
+  out.heights.assign(n, 0.0);
+  out.valid.assign(n, 0);
+  out.x.assign(n, 0.0f);
+  out.width_mm = 0.0;
+  if (!present || profile.x_mm.size() != profile.valid.size() || profile.z_mm.size() != profile.valid.size()) {
+    return;
+  }
+  flatness::ColumnProfileView view;
+  view.x_mm = profile.x_mm;
+  view.z_mm = profile.z_mm;
+  view.valid = profile.valid;
+  view.left_edge_mm = profile.left_edge_mm;
+  view.right_edge_mm = profile.right_edge_mm;
+  const auto r = flatness::sample_fibres(view, params_.layout, out.heights, out.valid, out.x);
+  if (r.ok) out.width_mm = profile.right_edge_mm - profile.left_edge_mm;
+}
+
+void StripIntegrator::begin(std::int64_t stamp_ns) noexcept {
+  ++strips_;
+  strip_id_ = !next_id_.empty() ? next_id_ : params_.strip_id_prefix + "-" + std::to_string(strips_);
+  next_id_.clear();
+  integrator_.begin_strip(strip_id_);
+  for (const auto& [t, v] : speed_history_) integrator_.add_speed(t, v);
+  speed_history_.clear();
+  active_ = true;
+  width_sum_ = 0.0;
+  width_count_ = 0;
+  abs_sum_ = 0.0;
+  abs_count_ = 0;
+  max_iu_ = 0.0;
+  intervals_ = 0;
+  length_m_ = 0.0;
+  map_ = flatness::FlatnessMap{};
+  map_.strip_id = strip_id_;
+  map_.fibre_count = params_.layout.fibre_count;
+  StripEventData e;
+  e.kind = StripEventData::Kind::kHeadIn;
+  e.strip_id = strip_id_;
+  e.stamp_ns = stamp_ns;
+  events_.push_back(std::move(e));
+}
+
+void StripIntegrator::feed(const Sampled& s) noexcept {
+  integrator_.add_frame(s.seq, s.stamp_ns, s.heights, s.valid, s.x);
+  if (s.width_mm > 0.0) {
+    width_sum_ += s.width_mm;
+    ++width_count_;
+  }
+  drain();
+}
+
+void StripIntegrator::drain() noexcept {
+  flatness::FlatnessProfile p;
+  while (integrator_.pop_profile(p)) {
+    ++intervals_;
+    for (std::size_t j = 0; j < p.iunits.size(); ++j) {
+      if (j < p.fibre_valid.size() && p.fibre_valid[j] != 0 && std::isfinite(p.iunits[j])) {
+        abs_sum_ += std::abs(p.iunits[j]);
+        ++abs_count_;
+      }
+    }
+    if (p.quality.usable) max_iu_ = std::max(max_iu_, p.max_iunits);
+    flatness::append_to_map(p, map_);
+    profiles_.push_back(std::move(p));
+  }
+  length_m_ = std::max(length_m_, integrator_.position_m());
+}
+
+void StripIntegrator::end(std::int64_t stamp_ns) noexcept {
+  integrator_.end_strip();
+  drain();
+  active_ = false;
+  StripEventData e;
+  e.kind = StripEventData::Kind::kTailOut;
+  e.strip_id = strip_id_;
+  e.stamp_ns = stamp_ns;
+  e.length_m = length_m_;
+  e.width_mm = width_count_ > 0 ? width_sum_ / static_cast<double>(width_count_) : 0.0;
+  e.intervals = intervals_;
+  e.mean_abs_iunits = abs_count_ > 0 ? abs_sum_ / static_cast<double>(abs_count_) : 0.0;
+  e.max_iunits = max_iu_;
+  e.map = std::move(map_);
+  map_ = flatness::FlatnessMap{};
+  events_.push_back(std::move(e));
+}
+
+void StripIntegrator::add_profile(const StripProfileData& profile) noexcept {
+  ++frames_;
+  const bool present = profile.strip_present;
+  if (present) {
+    ++present_run_;
+    absent_run_ = 0;
+  } else {
+    ++absent_run_;
+    present_run_ = 0;
+  }
+  if (!active_) {
+    if (!present) {
+      head_buffer_.clear();
+      return;
+    }
+    Sampled s;
+    sample(profile, true, s);
+    head_buffer_.push_back(std::move(s));
+    if (present_run_ >= params_.head_frames) {
+      begin(head_buffer_.front().stamp_ns);
+      for (const auto& b : head_buffer_) feed(b);
+      head_buffer_.clear();
+    }
+    return;
+  }
+  // A frame without the strip inside a strip is fed with every fibre invalid: the integrator
+  // bridges short losses and flags long ones.
+  sample(profile, present, scratch_);
+  feed(scratch_);
+  if (absent_run_ >= params_.tail_frames) end(profile.stamp_ns);
+}
+
+void StripIntegrator::finish(std::int64_t stamp_ns) noexcept {
+  head_buffer_.clear();
+  if (active_) end(stamp_ns);
+}
+
+bool StripIntegrator::pop_profile(flatness::FlatnessProfile& out) noexcept {
+  if (profiles_.empty()) return false;
+  out = std::move(profiles_.front());
+  profiles_.pop_front();
+  return true;
+}
+
+bool StripIntegrator::pop_event(StripEventData& out) noexcept {
+  if (events_.empty()) return false;
+  out = std::move(events_.front());
+  events_.pop_front();
+  return true;
+}
+
+}  // namespace flatsight::pipeline

@@ -1,0 +1,156 @@
+// flatsight-extraction: frames in, strip profiles out (the paper's intraframe stage).
+#include <chrono>
+#include <cstdio>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include <flatsight/idl/StripProfilePubSubTypes.h>
+
+#include "flatsight/common/clock.hpp"
+#include "flatsight/common/config.hpp"
+#include "flatsight/dds/endpoints.hpp"
+#include "flatsight/dds/frame_type.hpp"
+#include "flatsight/dds/health.hpp"
+#include "flatsight/dds/signals.hpp"
+#include "flatsight/geometry/calibration_file.hpp"
+#include "flatsight/stripe/config.hpp"
+#include "mapping.hpp"
+
+namespace {
+
+struct Settings {
+  std::string calibration;
+  std::string stripe_params;
+  int queue_depth = 8;
+  int min_surface_columns = 20;
+  double edge_smoothing = 0.5;
+};
+
+// Reads and validates the service configuration; one line per problem on stderr.
+bool load_settings(const std::string& path, Settings& s) {
+  auto config = path.empty() ? flatsight::common::Config::empty("(defaults)")
+                             : flatsight::common::Config::load_file(path);
+  if (!config.error()) {
+    s.calibration = config.string("calibration", s.calibration);
+    s.stripe_params = config.string("stripe_params", s.stripe_params);
+    s.queue_depth = static_cast<int>(config.integer("queue_depth", s.queue_depth, 1, 256));
+    s.min_surface_columns =
+        static_cast<int>(config.integer("min_surface_columns", s.min_surface_columns, 1, 4096));
+    s.edge_smoothing = config.number("edge_smoothing", s.edge_smoothing, 0.01, 1.0);
+    if (s.calibration.empty()) config.fail("calibration", "the path of a calibration.yaml", "nothing");
+    config.reject_unknown_keys();
+  }
+  for (const auto& e : config.errors()) std::fprintf(stderr, "flatsight-extraction: %s\n", e.c_str());
+  return config.errors().empty();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  namespace fs = flatsight;
+  fs::dds::TerminationSignals signals;
+
+  CLI::App app{"flatsight-extraction: laser stripe extraction. Subscribes flatsight/frames, publishes "
+               "flatsight/strip_profiles (heights across the strip in mm, with validity and edges)."};
+  std::string config_path;
+  Settings settings;
+  int domain = -1;
+  std::string profiles;
+  app.add_option("--config", config_path, "service configuration (YAML, see deploy/config/extraction.yaml)");
+  app.add_option("--calibration", settings.calibration, "calibration.yaml (overrides the configuration)");
+  app.add_option("--domain", domain, "DDS domain (default: $FLATSIGHT_DOMAIN, else 0)");
+  app.add_option("--dds-profiles", profiles, "Fast DDS XML profiles (default: $FLATSIGHT_DDS_PROFILES)");
+  CLI11_PARSE(app, argc, argv);
+
+  const std::string calibration_override = settings.calibration;
+  if (!load_settings(config_path, settings)) return 2;
+  if (!calibration_override.empty()) settings.calibration = calibration_override;
+
+  fs::pipeline::FrameProcessorParams params;
+  params.min_surface_columns = settings.min_surface_columns;
+  params.tracking.smoothing = settings.edge_smoothing;
+  std::string error;
+  if (!settings.stripe_params.empty() &&
+      !fs::stripe::load_extraction_params(settings.stripe_params, params.extraction, &error)) {
+    std::fprintf(stderr, "flatsight-extraction: %s\n", error.c_str());
+    return 2;
+  }
+  if (!params.validate(&error)) {
+    std::fprintf(stderr, "flatsight-extraction: %s\n", error.c_str());
+    return 2;
+  }
+  fs::geometry::LaserPlaneLut lut;
+  try {
+    lut = fs::geometry::LaserPlaneLut::build(fs::geometry::read_calibration(settings.calibration).model);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "flatsight-extraction: %s\n", e.what());
+    return 2;
+  }
+  fs::pipeline::FrameProcessor processor(params, std::move(lut));
+
+  fs::dds::ParticipantOptions options;
+  options.domain = domain;
+  options.profiles_file = profiles;
+  options.name = "flatsight-extraction";
+  auto participant = fs::dds::Participant::create(options, &error);
+  if (!participant) {
+    std::fprintf(stderr, "flatsight-extraction: %s\n", error.c_str());
+    return 1;
+  }
+  {
+    fs::dds::HealthPublisher health(*participant, "extraction");
+    fs::dds::Reader<fs::dds::FrameTypeSupport> frames(*participant, fs::dds::kFramesTopic,
+                                                      static_cast<std::size_t>(settings.queue_depth));
+    fs::dds::Writer<fs::idl::StripProfilePubSubType> profiles_out(*participant,
+                                                                  fs::dds::kStripProfilesTopic);
+    std::uint64_t published = 0, bad_frames = 0, no_strip = 0;
+    std::map<std::string, std::uint64_t> defects;
+    health.on_report([&](fs::dds::HealthPublisher& h) {
+      h.set_counter("frames_received", frames.received());
+      h.set_counter("frames_dropped", frames.dropped());
+      h.set_counter("profiles_published", published);
+      h.set_counter("frames_unusable", bad_frames);
+      h.set_counter("frames_without_strip", no_strip);
+      for (const auto& [name, count] : defects) h.set_counter("frames_" + name, count);
+    });
+    health.set_state(fs::dds::ServiceState::kOk);
+    std::fprintf(stderr, "flatsight-extraction: running on domain %d with %s\n", participant->domain(),
+                 settings.calibration.c_str());
+
+    std::vector<std::uint8_t> storage;
+    cv::Mat image;
+    fs::pipeline::StripProfileData profile;
+    fs::idl::StripProfile sample;
+    while (!signals.requested()) {
+      auto item = frames.pop_for(std::chrono::milliseconds(100));
+      if (!item) continue;
+      const auto start_ns = fs::common::monotonic_ns();
+      const auto defect = fs::extraction::decode_frame(item->sample, processor.lut().width(),
+                                                        processor.lut().height(), storage, image);
+      if (defect != fs::extraction::FrameDefect::kNone) {
+        ++bad_frames;
+        ++defects[fs::extraction::to_string(defect)];
+        continue;
+      }
+      if (!processor.process(image, item->sample.seq(), item->sample.stamp_ns(), profile)) {
+        ++bad_frames;
+        ++defects["rejected"];
+        continue;
+      }
+      if (!profile.strip_present) ++no_strip;
+      const auto done_ns = fs::common::monotonic_ns();
+      profile.processing_us = static_cast<float>((done_ns - start_ns) / 1000.0);
+      fs::extraction::to_idl(profile, sample);
+      profiles_out.write(sample);
+      ++published;
+      health.processing().record_us((done_ns - start_ns) / 1000.0);
+      health.latency().record_us((fs::common::monotonic_ns() - item->received_ns) / 1000.0);
+    }
+    frames.close();
+    std::fprintf(stderr, "flatsight-extraction: stopping (%llu profiles published, %llu frames unusable)\n",
+                 static_cast<unsigned long long>(published), static_cast<unsigned long long>(bad_frames));
+  }
+  participant.reset();
+  return 0;
+}

@@ -1,0 +1,94 @@
+#include "mapping.hpp"
+
+#include <zlib.h>
+
+#include <opencv2/core.hpp>
+
+namespace flatsight::extraction {
+
+const char* to_string(FrameDefect d) {
+  switch (d) {
+    case FrameDefect::kNone: return "ok";
+    case FrameDefect::kWrongSize: return "wrong_size";
+    case FrameDefect::kTruncated: return "truncated";
+    case FrameDefect::kUnknownEncoding: return "unknown_encoding";
+    case FrameDefect::kBadFormat: return "bad_format";
+    case FrameDefect::kSaturated: return "saturated";
+  }
+  return "?";
+}
+
+FrameDefect decode_frame(const idl::Frame& frame, int expected_width, int expected_height,
+                         std::vector<std::uint8_t>& storage, cv::Mat& image) {
+  if (static_cast<int>(frame.width()) != expected_width ||
+      static_cast<int>(frame.height()) != expected_height) {
+    return FrameDefect::kWrongSize;
+  }
+  int type = 0;
+  std::size_t bytes_per_pixel = 0;
+  switch (frame.pixel_format()) {
+    case idl::PixelFormat::MONO8: type = CV_8UC1; bytes_per_pixel = 1; break;
+    case idl::PixelFormat::MONO16: type = CV_16UC1; bytes_per_pixel = 2; break;
+    default: return FrameDefect::kBadFormat;
+  }
+  const std::size_t step = frame.step();
+  if (step < frame.width() * bytes_per_pixel || frame.bits_per_pixel() == 0 ||
+      frame.bits_per_pixel() > 8 * bytes_per_pixel) {
+    return FrameDefect::kBadFormat;
+  }
+  const std::size_t needed = step * frame.height();
+  const std::uint8_t* data = nullptr;
+  switch (frame.encoding()) {
+    case idl::FrameEncoding::RAW:
+      if (frame.pixels().size() != needed) return FrameDefect::kTruncated;
+      data = frame.pixels().data();
+      break;
+    case idl::FrameEncoding::ZLIB: {
+      storage.resize(needed);
+      uLongf out_len = static_cast<uLongf>(needed);
+      const int rc = uncompress(storage.data(), &out_len, frame.pixels().data(),
+                                static_cast<uLong>(frame.pixels().size()));
+      if (rc != Z_OK || out_len != needed) return FrameDefect::kTruncated;
+      data = storage.data();
+      break;
+    }
+    default:
+      return FrameDefect::kUnknownEncoding;
+  }
+  image = cv::Mat(static_cast<int>(frame.height()), static_cast<int>(frame.width()), type,
+                  const_cast<std::uint8_t*>(data), step);
+  // A frame blinded by light (steam lit by the sun, a flash) cannot hold a stripe. Every 8th row
+  // is enough to tell, and keeps the check far below the extraction's cost.
+  const unsigned white = (1u << frame.bits_per_pixel()) - 1u;
+  std::size_t seen = 0, saturated = 0;
+  for (int r = 0; r < image.rows; r += 8) {
+    for (int c = 0; c < image.cols; ++c) {
+      const unsigned v = type == CV_8UC1 ? image.ptr<std::uint8_t>(r)[c] : image.ptr<std::uint16_t>(r)[c];
+      saturated += v >= white ? 1 : 0;
+    }
+    seen += static_cast<std::size_t>(image.cols);
+  }
+  if (static_cast<double>(saturated) > kMaxSaturatedFraction * static_cast<double>(seen)) {
+    return FrameDefect::kSaturated;
+  }
+  return FrameDefect::kNone;
+}
+
+void to_idl(const pipeline::StripProfileData& in, idl::StripProfile& out) {
+  out.frame_seq(in.frame_seq);
+  out.stamp_ns(in.stamp_ns);
+  out.x_mm(in.x_mm);
+  out.z_mm(in.z_mm);
+  out.valid(in.valid);
+  out.strip_present(in.strip_present);
+  out.left_edge_mm(in.left_edge_mm);
+  out.right_edge_mm(in.right_edge_mm);
+  out.quality(in.quality);
+  out.columns_found(in.columns_found);
+  out.gaps_filled(in.gaps_filled);
+  out.splines_removed(in.splines_removed);
+  out.residual_px(in.residual_px);
+  out.processing_us(in.processing_us);
+}
+
+}  // namespace flatsight::extraction

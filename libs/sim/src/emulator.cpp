@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 
 #include <opencv2/core.hpp>
@@ -19,6 +20,7 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kTwoPi = 2.0 * kPi;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kVisibleFactor = 0.1;
+constexpr int kBlurColumnStep = 8;
 
 double smoothstep(double e0, double e1, double x) {
   const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
@@ -126,6 +128,7 @@ struct StripEmulator::Impl {
   int max_dn = 255;
   int cv_type = CV_8UC1;
   double tan_a = 1.0;
+  double y0 = 0.0;  // laser plane's line on the roll path, mm
   double cam_h = 2000.0, cam_x = 0.0;
   // Roll-path stripe (z = 0): static.
   std::vector<double> x_roll, row_roll, dxdcol;
@@ -162,6 +165,7 @@ struct StripEmulator::Impl {
     max_dn = s.camera.bit_depth == 8 ? 255 : (s.camera.bit_depth == 12 ? 4095 : 65535);
     cv_type = s.camera.bit_depth == 8 ? CV_8UC1 : CV_16UC1;
     tan_a = std::tan(s.installation.laser_plane.angle_deg * kPi / 180.0);
+    y0 = s.installation.laser_plane.y0_mm;
     const Eigen::Vector3d centre = cam.camera_centre_world();
     cam_h = centre.z();
     cam_x = centre.x();
@@ -243,7 +247,7 @@ struct StripEmulator::Impl {
     const double u = x - st.x_left;
     const double base = sc.strip.thickness_mm + st.flutter;
     for (int it = 0; it < 6; ++it) {
-      const double y = sc.installation.laser_plane.y0_mm + z * tan_a;
+      const double y = y0 + z * tan_a;
       const double sg = st.s_m - y / 1000.0;
       double dh = 0.0;
       const double h = surface.height_mm(u, sg, &dh);
@@ -252,7 +256,7 @@ struct StripEmulator::Impl {
       z -= dz;
       if (std::abs(dz) < 1e-10) break;
     }
-    *sigma = st.s_m - (sc.installation.laser_plane.y0_mm + z * tan_a) / 1000.0;
+    *sigma = st.s_m - (y0 + z * tan_a) / 1000.0;
     return z;
   }
 
@@ -265,40 +269,65 @@ struct StripEmulator::Impl {
     return st.s_m >= 0.0 && st.s_m <= sc.strip.length_m;
   }
 
-  void solve_stripe(const StripState& st, StripeGeometry& g) const {
+  // The camera model's projection of the laser-plane point (x, z); the plane's y is computed
+  // here with the cached tan(angle) (LaserPlane::to_world recomputes it on every call).
+  std::optional<geometry::Pixel> project_plane(double x, double z) const {
+    return cam.project(Eigen::Vector3d(x, y0 + z * tan_a, z));
+  }
+
+  // Solves every column: the point of the laser plane on the strip's surface that projects onto
+  // the column. Joint iteration on (x, z): one Newton step of the surface equation in z and one
+  // of the column equation in x per iteration, so that each iteration costs one surface
+  // evaluation and one projection. Converges to 1e-6 px in the column in 3-5 iterations.
+  // `step` > 1 solves every step-th column only (the others are left NaN): for the ends of a
+  // blurred exposure, where interpolation is good enough.
+  void solve_stripe(const StripState& st, StripeGeometry& g, int step = 1) const {
     g.resize(W);
-    // The laser line meets the strip only when the line's strip coordinate range (a few mm wide
-    // over the height range) overlaps [0, length].
     const bool maybe = st.s_m >= -0.5 && st.s_m <= sc.strip.length_m + 0.5;
-    double z = sc.strip.thickness_mm + st.flutter;
-    for (int c = 0; c < W; ++c) {
-      if (!std::isfinite(x_roll[c])) continue;
+    const double base = sc.strip.thickness_mm + st.flutter;
+    double z = base;
+    double ratio = 1.0;  // x / (roll-path x) of the previous column, about (H - z) / H
+    for (int c = 0; c < W; c += (c + step < W || c == W - 1) ? step : (W - 1 - c)) {
+      if (!std::isfinite(x_roll[c])) {
+        if (c == W - 1) break;
+        continue;
+      }
       bool hit = false;
       if (maybe) {
-        double x = cam_x + (x_roll[c] - cam_x) * (cam_h - z) / cam_h;
+        double x = cam_x + (x_roll[c] - cam_x) * ratio;
         double sigma = 0.0;
         double row = kNaN;
         bool ok = false;
-        for (int it = 0; it < 12; ++it) {
-          z = solve_z(st, x, z, &sigma);
-          auto p = cam.laser_plane_to_image(x, z);
+        for (int it = 0; it < 30; ++it) {
+          // Newton step in z for the surface at this x.
+          const double y = y0 + z * tan_a;
+          sigma = st.s_m - y / 1000.0;
+          double dh = 0.0;
+          const double h = surface.height_mm(x - st.x_left, sigma, &dh);
+          const double dz = (z - (base + h)) / (1.0 + dh * tan_a);
+          z -= dz;
+          auto p = project_plane(x, z);
           if (!p) break;
           row = p->row;
           const double err = c - p->col;
-          if (std::abs(err) < 1e-7) {
+          if (std::abs(err) < 1e-6 && std::abs(dz) < 1e-8) {
             ok = true;
             break;
           }
           x += err * dxdcol[c] * (cam_h - z) / cam_h;
         }
+        sigma = st.s_m - (y0 + z * tan_a) / 1000.0;
         if (ok && on_strip(st, x, sigma)) {
           hit = true;
           g.x[c] = x;
           g.z[c] = z;
           g.row[c] = row;
           g.on_strip[c] = 1;
-        } else if (!ok) {
-          z = sc.strip.thickness_mm + st.flutter;
+          ratio = (x - cam_x) / (x_roll[c] - cam_x);
+          if (!std::isfinite(ratio)) ratio = (cam_h - z) / cam_h;
+        } else {
+          z = base;
+          ratio = (cam_h - z) / cam_h;
         }
       }
       if (!hit) {
@@ -306,6 +335,37 @@ struct StripEmulator::Impl {
         g.z[c] = 0.0;
         g.row[c] = row_roll[c];
       }
+      if (c == W - 1) break;
+    }
+  }
+
+  // Rows of a coarse solution (solved on every few columns) interpolated to all columns,
+  // as offsets from the fine solution `ref` so that the stripe's shape is kept.
+  void interpolate_rows(const StripeGeometry& ref, StripeGeometry& coarse) const {
+    std::vector<double> off(W, kNaN);
+    std::vector<int> known;
+    for (int c = 0; c < W; ++c) {
+      if (std::isfinite(coarse.row[c]) && std::isfinite(ref.row[c])) {
+        off[c] = coarse.row[c] - ref.row[c];
+        known.push_back(c);
+      }
+    }
+    std::size_t k = 0;
+    for (int c = 0; c < W; ++c) {
+      if (known.empty() || !std::isfinite(ref.row[c])) continue;
+      while (k + 1 < known.size() && known[k + 1] <= c) ++k;
+      double o;
+      if (c <= known.front()) {
+        o = off[known.front()];
+      } else if (k + 1 >= known.size()) {
+        o = off[known.back()];
+      } else {
+        const int a = known[k], b = known[k + 1];
+        o = off[a] + (off[b] - off[a]) * (c - a) / static_cast<double>(b - a);
+      }
+      coarse.row[c] = ref.row[c] + o;
+      // Columns between coarse samples inherit the fine solution's strip/roll-path state.
+      coarse.on_strip[c] = ref.on_strip[c];
     }
   }
 
@@ -468,30 +528,54 @@ struct StripEmulator::Impl {
 
   template <class T>
   static void add(T* p, double v, int maxv) {
-    const long iv = std::lround(v);
-    long r = static_cast<long>(*p) + iv;
+    // Round half away from zero without a libm call (this runs for every stripe pixel).
+    const int iv = static_cast<int>(v >= 0.0 ? v + 0.5 : v - 0.5);
+    int r = static_cast<int>(*p) + iv;
     r = r < 0 ? 0 : (r > maxv ? maxv : r);
     *p = static_cast<T>(r);
   }
 
-  // Adds a Gaussian line profile of peak `amp_dn` (continuous profile) centred on `mu`, integrated
-  // over each pixel, into column c; with shot noise when `shot` > 0.
+  // Adds `count` Gaussian line profiles (peak `amp_dn` each, of the continuous profile) centred
+  // on mus[0..count), integrated over each pixel, into column c; shot noise is drawn once on
+  // their sum when `shot` > 0. Used with count > 1 for the sub-exposures of motion blur.
   template <class T>
-  void draw_profile(cv::Mat& img, int c, double mu, double sigma, double amp_dn, double shot,
-                    const std::int8_t*& nz) const {
-    if (!(amp_dn > 0.0) || !std::isfinite(mu)) return;
-    const int r0 = std::max(0, static_cast<int>(std::floor(mu - 4.0 * sigma)));
-    const int r1 = std::min(H - 1, static_cast<int>(std::ceil(mu + 4.0 * sigma)));
+  void draw_profiles(cv::Mat& img, int c, const double* mus, int count, double sigma, double amp_dn,
+                     double shot, const std::int8_t*& nz) const {
+    if (!(amp_dn > 0.0)) return;
+    double lo_mu = 1e300, hi_mu = -1e300;
+    for (int k = 0; k < count; ++k) {
+      if (!std::isfinite(mus[k])) return;
+      lo_mu = std::min(lo_mu, mus[k]);
+      hi_mu = std::max(hi_mu, mus[k]);
+    }
+    const int r0 = std::max(0, static_cast<int>(std::floor(lo_mu - 4.0 * sigma)));
+    const int r1 = std::min(H - 1, static_cast<int>(std::ceil(hi_mu + 4.0 * sigma)));
     if (r0 > r1) return;
+    constexpr int kMaxSpan = 512;
+    if (r1 - r0 + 1 > kMaxSpan) {  // a stripe smeared over hundreds of rows: draw one by one
+      for (int k = 0; k < count; ++k) draw_profiles<T>(img, c, mus + k, 1, sigma, amp_dn, shot, nz);
+      return;
+    }
+    double buf[kMaxSpan];
+    const int n = r1 - r0 + 1;
+    std::fill(buf, buf + n, 0.0);
     const double scale = amp_dn * sigma * std::sqrt(kTwoPi);
     const double inv = 1.0 / sigma;
-    double lo = phi_at((r0 - 0.5 - mu) * inv);
-    for (int r = r0; r <= r1; ++r) {
-      const double hi = phi_at((r + 0.5 - mu) * inv);
-      double v = scale * (hi - lo);
-      lo = hi;
-      if (shot > 0.0 && v > 0.0) v += std::sqrt(shot * v * max_dn) * (*nz++) * (1.0 / 16.0);
-      add(img.ptr<T>(r) + c, v, max_dn);
+    for (int k = 0; k < count; ++k) {
+      const int a = std::max(r0, static_cast<int>(std::floor(mus[k] - 4.0 * sigma)));
+      const int b = std::min(r1, static_cast<int>(std::ceil(mus[k] + 4.0 * sigma)));
+      double lo = phi_at((a - 0.5 - mus[k]) * inv);
+      for (int r = a; r <= b; ++r) {
+        const double hi = phi_at((r + 0.5 - mus[k]) * inv);
+        buf[r - r0] += scale * (hi - lo);
+        lo = hi;
+      }
+    }
+    for (int i = 0; i < n; ++i) {
+      double v = buf[i];
+      if (!(v > 0.05)) continue;
+      if (shot > 0.0) v += std::sqrt(shot * v * max_dn) * (*nz++) * (1.0 / 16.0);
+      add(img.ptr<T>(r0 + i) + c, v, max_dn);
     }
   }
 
@@ -511,8 +595,12 @@ struct StripEmulator::Impl {
     StripeGeometry g0, g1;
     if (blur) {
       const double half = adv.motion_blur.exposure_us * 0.5e-6;
-      solve_stripe(state_at(t - half), g0);
-      solve_stripe(state_at(t + half), g1);
+      // The ends of the exposure on every 8th column: the stripe moves by a few pixels at most
+      // during an exposure, and its change is smooth across columns.
+      solve_stripe(state_at(t - half), g0, kBlurColumnStep);
+      solve_stripe(state_at(t + half), g1, kBlurColumnStep);
+      interpolate_rows(g, g0);
+      interpolate_rows(g, g1);
     }
 
     // Background: stray light and sensor noise from the precomputed tables.
@@ -576,17 +664,18 @@ struct StripEmulator::Impl {
     for (int c = 0; c < W; ++c) {
       if (!(amp[c] > 0.0)) continue;
       if (samples == 1) {
-        draw_profile<T>(img, c, g.row[c], sigma, amp[c], shot, nz);
+        draw_profiles<T>(img, c, &g.row[c], 1, sigma, amp[c], shot, nz);
         continue;
       }
       const double ra = g0.row[c], rm = g.row[c], rb = g1.row[c];
       const bool smooth = std::isfinite(ra) && std::isfinite(rb) && g0.on_strip[c] == g.on_strip[c] &&
                           g1.on_strip[c] == g.on_strip[c];
+      double mus[64];
       for (int k = 0; k < samples; ++k) {
         const double tau = -1.0 + (2.0 * k + 1.0) / samples;  // in (-1, 1)
-        const double r = smooth ? rm + 0.5 * tau * (rb - ra) + 0.5 * tau * tau * (ra - 2.0 * rm + rb) : rm;
-        draw_profile<T>(img, c, r, sigma, amp[c] / samples, shot, nz);
+        mus[k] = smooth ? rm + 0.5 * tau * (rb - ra) + 0.5 * tau * tau * (ra - 2.0 * rm + rb) : rm;
       }
+      draw_profiles<T>(img, c, mus, samples, sigma, amp[c] / samples, shot, nz);
     }
 
     // Specular secondary stripes: fainter displaced copies on the strip.
@@ -600,8 +689,8 @@ struct StripEmulator::Impl {
         for (int c = c0; c <= c1; ++c) {
           if (!g.on_strip[c] || !(amp[c] > 0.0)) continue;
           const double w = std::sin(kPi * (c - (centre - half)) / (2.0 * half));
-          const double off_px = e.offset_px * (1.0 + 0.25 * std::sin(kTwoPi * c / W * 1.7 + e.wobble));
-          draw_profile<T>(img, c, g.row[c] + off_px, sigma * 1.6, amp[c] * e.intensity * w * w, shot, nz);
+          const double mu = g.row[c] + e.offset_px * (1.0 + 0.25 * std::sin(kTwoPi * c / W * 1.7 + e.wobble));
+          draw_profiles<T>(img, c, &mu, 1, sigma * 1.6, amp[c] * e.intensity * w * w, shot, nz);
         }
       }
     }

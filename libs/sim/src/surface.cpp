@@ -97,9 +97,10 @@ double SurfaceModel::roughness_mm(double u_mm, double s_m) const {
   const double tu = fu - iu_f;
   const double ts = fs - is_f;
   const int iu = std::clamp(static_cast<int>(iu_f), 0, rough_nu_ - 2);
-  long long is = static_cast<long long>(is_f) % rough_ns_;
-  if (is < 0) is += rough_ns_;
-  const long long is1 = (is + 1) % rough_ns_;
+  // rough_ns_ is a power of two: wrap with a mask (this runs in every surface evaluation).
+  const long long mask = rough_ns_ - 1;
+  const long long is = static_cast<long long>(is_f) & mask;
+  const long long is1 = (is + 1) & mask;
   const float* row0 = &rough_[static_cast<std::size_t>(is) * rough_nu_];
   const float* row1 = &rough_[static_cast<std::size_t>(is1) * rough_nu_];
   const double a = row0[iu] + tu * (row0[iu + 1] - row0[iu]);

@@ -6,7 +6,8 @@ add_executable(flatsight
   verb_health.cpp
   verb_flatness.cpp
   verb_map.cpp
-  verb_simulate.cpp)
+  verb_simulate.cpp
+  verb_calibrate.cpp)
 target_include_directories(flatsight PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flatsight PRIVATE
   flatsight::dds

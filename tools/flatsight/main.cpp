@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   add_flatness_verb(app, exit_code);
   add_map_verb(app, exit_code);
   add_simulate_verb(app, exit_code);
+  add_calibrate_verb(app, exit_code);
 
   try {
     app.parse(argc, argv);

@@ -14,5 +14,6 @@ void add_health_verb(CLI::App& app, int& exit_code);
 void add_flatness_verb(CLI::App& app, int& exit_code);
 void add_map_verb(CLI::App& app, int& exit_code);
 void add_simulate_verb(CLI::App& app, int& exit_code);
+void add_calibrate_verb(CLI::App& app, int& exit_code);
 
 }  // namespace flatsight::tools

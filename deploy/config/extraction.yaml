@@ -1,0 +1,10 @@
+# flatsight-extraction configuration (docs/configuration.md lists every key).
+# calibration: the site calibration written by `flatsight calibrate` (the demo passes the
+# emulator's true calibration with --calibration instead).
+calibration: /etc/flatsight/calibration.yaml
+# stripe_params: a YAML file of extraction parameters (docs/extraction.md), including the roll-path
+# characterisation; absent: defaults and whole-image search.
+# stripe_params: /etc/flatsight/stripe.yaml
+queue_depth: 8             # frames waiting for the worker; beyond, the oldest is dropped (counted)
+min_surface_columns: 20    # columns of stripe on the product that make the strip present
+edge_smoothing: 0.5        # weight of a new edge measurement in the lateral tracking

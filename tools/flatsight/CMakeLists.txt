@@ -6,6 +6,7 @@ add_executable(flatsight
   verb_health.cpp
   verb_flatness.cpp
   verb_map.cpp
+  verb_extract.cpp
   verb_simulate.cpp
   verb_calibrate.cpp)
 target_include_directories(flatsight PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -13,6 +14,7 @@ target_link_libraries(flatsight PRIVATE
   flatsight::dds
   flatsight::common
   CLI11::CLI11
+  flatsight::stripe
   flatsight::flatness
   flatsight::geometry
   flatsight::sim

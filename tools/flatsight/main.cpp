@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   // Verbs of the measurement libraries are registered below.
   add_flatness_verb(app, exit_code);
   add_map_verb(app, exit_code);
+  add_extract_verb(app, exit_code);
   add_simulate_verb(app, exit_code);
   add_calibrate_verb(app, exit_code);
 

@@ -68,7 +68,7 @@ void apply(const YAML::Node& root, const std::string& prefix, ExtractionParams& 
       {"min_spline_points", integer(p.min_spline_points)},
       {"remove_islands", [&p](const YAML::Node& n, const std::string& k) { p.remove_islands = as_bool(n, k); }},
       {"max_gap_columns", integer(p.max_gap_columns)},
-      {"max_gap_jump_px", dbl(p.max_gap_jump_px)},
+      {"max_gap_mismatch_px", dbl(p.max_gap_mismatch_px)},
       {"roll_path",
        [&p](const YAML::Node& n, const std::string& k) {
          if (n.IsNull()) {

@@ -68,13 +68,22 @@ struct Hermite {
   }
 };
 
+// True if the straight-line extrapolations of both ends meet the other end within `tol` px.
+bool continues(const Hermite& h, double tol) {
+  const double dx = h.x1 - h.x0;
+  return std::abs(h.y0 + h.m0 * dx - h.y1) <= tol && std::abs(h.y1 - h.m1 * dx - h.y0) <= tol;
+}
+
 // Hermite across a gap from the points ending at index j (left) to those starting at j+1
-// (right); slopes from up to 8 neighbouring points within 16 columns on each side.
+// (right); slopes from up to kSlopePoints neighbouring points within kSlopeColumns columns on
+// each side (a long base: stripe ends are where real stripes are least reliable).
+constexpr int kSlopePoints = 24;
+constexpr int kSlopeColumns = 40;
 Hermite bridge(const int* c, const float* r, int n, int j) {
   int l0 = j;
-  while (l0 > 0 && j - l0 < 8 && c[j] - c[l0 - 1] <= 16) --l0;
+  while (l0 > 0 && j - l0 < kSlopePoints && c[j] - c[l0 - 1] <= kSlopeColumns) --l0;
   int r1 = j + 1;
-  while (r1 + 1 < n && r1 - (j + 1) < 8 && c[r1 + 1] - c[j + 1] <= 16) ++r1;
+  while (r1 + 1 < n && r1 - (j + 1) < kSlopePoints && c[r1 + 1] - c[j + 1] <= kSlopeColumns) ++r1;
   const double ml = ls_slope(c, r, l0, j);
   const double mr = ls_slope(c, r, j + 1, r1);
   return {static_cast<double>(c[j]), r[j], ml, static_cast<double>(c[j + 1]), r[j + 1], mr};
@@ -348,12 +357,13 @@ class Run {
         const PeakSpan& rt = ws_.spans[ws_.kept[k + 1]];
         if (s.size() >= std::min(l.size(), rt.size())) continue;
         const int gap = c[rt.first] - c[l.last] - 1;
-        if (gap > p_.max_gap_columns || std::abs(r[rt.first] - r[l.last]) > p_.max_gap_jump_px) continue;
+        if (gap > p_.max_gap_columns) continue;
         // Predict across the island from the neighbours' ends.
-        const double ml = ls_slope(c, r, std::max(l.first, l.last - 8), l.last);
-        const double mr = ls_slope(c, r, rt.first, std::min(rt.last, rt.first + 8));
+        const double ml = ls_slope(c, r, std::max(l.first, l.last - kSlopePoints), l.last);
+        const double mr = ls_slope(c, r, rt.first, std::min(rt.last, rt.first + kSlopePoints));
         const Hermite hm{static_cast<double>(c[l.last]), r[l.last], ml,
                          static_cast<double>(c[rt.first]), r[rt.first], mr};
+        if (!continues(hm, p_.max_gap_mismatch_px)) continue;
         const double tol = 2.0 * p_.link_epsilon_px;
         if (std::abs(r[s.first] - hm(c[s.first])) > tol && std::abs(r[s.last] - hm(c[s.last])) > tol) {
           ws_.keep[ws_.kept[k]] = 0;
@@ -378,8 +388,8 @@ class Run {
     for (int j = 0; j + 1 < n; ++j) {
       const int gap = mc[j + 1] - mc[j] - 1;
       if (gap <= 0 || gap > p_.max_gap_columns) continue;
-      if (std::abs(mr[j + 1] - mr[j]) > p_.max_gap_jump_px) continue;
       const Hermite pred = bridge(mc, mr, n, j);
+      if (!continues(pred, p_.max_gap_mismatch_px)) continue;
       // Re-detect in a narrow band around the prediction: the stripe may be under a removed
       // streak or reflection, or weak but present.
       ws_.accepted_c.clear();

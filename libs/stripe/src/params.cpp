@@ -58,8 +58,8 @@ bool ExtractionParams::validate(std::string* error) const {
     return fail(error, "min_spline_points: expected an integer in [1, 65535]");
   if (max_gap_columns < 0 || max_gap_columns > 65535)
     return fail(error, "max_gap_columns: expected an integer in [0, 65535]");
-  if (!finite(max_gap_jump_px) || max_gap_jump_px < 0.0)
-    return fail(error, "max_gap_jump_px: expected a non-negative number");
+  if (!finite(max_gap_mismatch_px) || max_gap_mismatch_px < 0.0)
+    return fail(error, "max_gap_mismatch_px: expected a non-negative number");
   return true;
 }
 

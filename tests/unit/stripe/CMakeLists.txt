@@ -1,3 +1,8 @@
 flatsight_add_test(NAME unit_stripe_akima SOURCES akima_test.cpp LIBS flatsight::stripe)
 flatsight_add_test(NAME unit_stripe_linking SOURCES linking_test.cpp LIBS flatsight::stripe)
 flatsight_add_test(NAME unit_stripe_extractor SOURCES extractor_test.cpp LIBS flatsight::stripe)
+flatsight_add_test(NAME unit_stripe_roll_path SOURCES roll_path_test.cpp LIBS flatsight::stripe)
+flatsight_add_test(NAME unit_stripe_tracker SOURCES tracker_test.cpp LIBS flatsight::stripe)
+flatsight_add_test(NAME unit_stripe_config SOURCES config_test.cpp LIBS flatsight::stripe)
+flatsight_add_test(NAME unit_stripe_baselines SOURCES baselines_test.cpp LIBS flatsight::stripe)
+flatsight_add_test(NAME unit_stripe_realdata SOURCES realdata_test.cpp LIBS flatsight::stripe opencv_imgcodecs)

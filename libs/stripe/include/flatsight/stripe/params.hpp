@@ -97,9 +97,11 @@ struct ExtractionParams {
   /// Gaps between two kept splines up to this many columns are filled (stage 3); longer gaps are
   /// left as gaps.
   int max_gap_columns = 160;
-  /// Largest row difference across a gap that is still filled (px): bigger jumps are
-  /// discontinuities of the surface (strip edge, fold), not missing stripe.
-  double max_gap_jump_px = 12.0;
+  /// A gap is filled only if the two sides continue each other: the straight-line extrapolation
+  /// of each side's end (slope from its last 24 points within 40 columns) must meet the other side's end within this
+  /// distance (px). A larger mismatch is a discontinuity of the surface (a fold, a crease, a
+  /// step), left as a break rather than bridged with a wrong curve.
+  double max_gap_mismatch_px = 12.0;
 
   /// Checks every field; on failure returns false and, if `error` is not null, names the first
   /// bad field and what was expected.

@@ -1,0 +1,62 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <vector>
+
+#include "flatsight/stripe/extractor.hpp"
+#include "flatsight/stripe/tracker.hpp"
+#include "synthetic_stripe.hpp"
+
+using namespace flatsight::stripe;
+using namespace flatsight::stripe::testing;
+
+TEST_CASE("lateral drift of the strip is tracked across frames", "[stripe][tracker]") {
+  const int w = 1280, h = 1024;
+  const RollPath rp{1.0e-5, -0.0128, 820.0};
+  ExtractionParams p;
+  p.roll_path = rp;
+  StripeExtractor ex(p);
+  EdgeTracker tracker(EdgeTrackerParams{1.0, 40.0, 3, 10});  // no smoothing: follow exactly
+  ExtractionResult r;
+  for (int k = 0; k < 12; ++k) {
+    const int left = 300 + 7 * k, right = 960 + 7 * k;  // the strip drifts 7 px per frame
+    cv::Mat f = blank(w, h, 12.0);
+    add_stripe(f, make_stripe(w, [&](int c) {
+      if (c < left - 3 || c > right + 3) return rp.row_at(c);
+      if (c < left || c > right) return kNoStripe;
+      return rp.row_at(c) - 50.0;
+    }, 170.0));
+    add_noise(f, 2.0, 100 + k);
+    ex.extract(to_image(f), r);
+    REQUIRE(r.status == ExtractionStatus::kOk);
+    const TrackedEdges& e = tracker.update(r);
+    REQUIRE(e.valid);
+    CHECK(e.left == Approx(left).margin(1.0));
+    CHECK(e.right == Approx(right).margin(1.0));
+    CHECK(e.lateral_shift == Approx(7.0 * k).margin(1.0));
+  }
+  // The fibres moved with the strip.
+  const std::vector<double> x = tracker.fibre_positions(200);
+  REQUIRE(x.size() == 200);
+  CHECK(x.front() == Approx(377.0 + 0.5 * 660.0 / 200).margin(1.0));
+}
+
+TEST_CASE("the edge tracker ignores a one-frame outlier and follows a persistent move", "[stripe][tracker]") {
+  EdgeTracker t(EdgeTrackerParams{0.5, 20.0, 3, 2});
+  t.update(100, 900, true);
+  t.update(100, 900, true);
+  const TrackedEdges& e = t.update(400, 900, true);  // the left stripe end was lost in this frame
+  CHECK_FALSE(e.measured);
+  CHECK(e.left == Approx(100.0));
+  t.update(100, 900, true);
+  for (int k = 0; k < 3; ++k) t.update(150, 950, true);  // the strip really moved by 50
+  CHECK(t.edges().left == Approx(150.0).margin(1e-9));
+  CHECK(t.edges().lateral_shift == Approx(50.0).margin(1e-9));
+  // Missing frames beyond the limit lose the track.
+  for (int k = 0; k < 3; ++k) t.update(0, 0, false);
+  CHECK_FALSE(t.edges().valid);
+  CHECK(t.fibre_positions(10).empty());
+  std::string why;
+  CHECK_FALSE(EdgeTrackerParams{0.0, 1.0, 1, 1}.validate(&why));
+  CHECK(why.find("smoothing") != std::string::npos);
+}

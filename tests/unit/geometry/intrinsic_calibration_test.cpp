@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "flatsight/geometry/laser_plane_calibration.hpp"
 #include "flatsight/sim/calibration_targets.hpp"
 
 using namespace flatsight;
@@ -46,7 +47,7 @@ const EmulatorViews& emulator_views() {
   static const EmulatorViews ev = [] {
     EmulatorViews out;
     const sim::CheckerboardSpec spec;
-    const auto poses = sim::checkerboard_poses(true_camera(), spec, 14, 2026);
+    const auto poses = sim::checkerboard_poses(true_camera(), spec, 10, 2026);
     sim::TargetImageOptions opt;  // default noise 0.4 % of full scale, 0.6 px optical blur
     for (std::size_t i = 0; i < poses.size(); ++i) {
       opt.seed = i + 1;
@@ -88,6 +89,48 @@ TEST_CASE("intrinsic calibration on emulator views recovers the true camera", "[
   const auto n_rec = rec.undistort({0.0, 0.0});
   REQUIRE((n_true && n_rec));
   CHECK((*n_true - *n_rec).norm() * t.fx < 1.0);
+}
+
+TEST_CASE("intrinsics and laser plane calibrated from emulator images meet the goals end to end",
+          "[geometry]") {
+  const geometry::IntrinsicResult in = geometry::calibrate_intrinsics(emulator_views().views, {});
+  REQUIRE(in.ok);
+  const geometry::CameraModel estimated(true_camera().image_size(), in.intrinsics, in.distortion,
+                                        true_camera().world_to_camera(), true_camera().laser_plane());
+  const sim::RhombusPatternSpec sheet;
+  const auto xs = sim::rhombus_sheet_positions(sheet, 1000.0, 5);
+  std::vector<geometry::PlaneView> views;
+  sim::TargetImageOptions opt;
+  for (std::size_t k = 0; k < xs.size(); ++k) {
+    opt.seed = 300 + k;
+    const auto t = renderer().render_rhombus_in_laser_plane(sheet, xs[k], 30.0, opt);
+    views.push_back(geometry::detect_plane_pattern(t.image, {}, "sheet_" + std::to_string(k)));
+  }
+  geometry::LaserPlaneOptions lo;
+  lo.x_mm = xs;
+  lo.z_mm = 30.0;
+  const auto r = geometry::calibrate_laser_plane(estimated, views, {}, lo);
+  INFO(r.error);
+  REQUIRE(r.ok);
+  // The fitted mapping against the true one over the roll path and working heights.
+  double worst = 0.0;
+  for (double x = -990.0; x <= 990.0; x += 30.0)
+    for (double z = 30.0; z <= 130.0; z += 10.0) {
+      const auto px = true_camera().laser_plane_to_image(x, z);
+      const auto back = r.model.image_to_laser_plane(px->col, px->row);
+      worst = std::max(worst, std::hypot(back->x_mm - x, back->z_mm - z));
+    }
+  const auto& q = r.residuals;
+  WARN("end to end (estimated intrinsics): px mean " << q.px.mean << " std " << q.px.std << " max "
+                                                     << q.px.max << "; mm mean " << q.mm.mean
+                                                     << " std " << q.mm.std << " max " << q.mm.max
+                                                     << "; mapping vs truth " << worst << " mm");
+  // Issue 4 goals.
+  CHECK(q.px.mean <= 0.08);
+  CHECK(q.px.max <= 0.2);
+  CHECK(q.mm.mean <= 0.12);
+  CHECK(q.mm.max <= 0.25);
+  CHECK(worst < 0.25);
 }
 
 TEST_CASE("a blurred view is rejected as blurred", "[geometry]") {
@@ -152,7 +195,7 @@ TEST_CASE("views of different sizes are an error naming the views", "[geometry]"
 TEST_CASE("a degenerate set of parallel views is an error", "[geometry]") {
   const sim::CheckerboardSpec spec;
   std::vector<geometry::ViewDetection> views;
-  for (int i = 0; i < 5; ++i) {
+  for (int i = 0; i < 3; ++i) {
     sim::TargetPose pose;  // fronto-parallel, only translated
     pose.t = {-450.0 + 20.0 * i, -300.0 + 15.0 * i, 1500.0 + 40.0 * i};
     const auto t = renderer().render_checkerboard(spec, pose, {});

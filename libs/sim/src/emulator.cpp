@@ -21,6 +21,9 @@ constexpr double kTwoPi = 2.0 * kPi;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kVisibleFactor = 0.1;
 constexpr int kBlurColumnStep = 8;
+// Half-width of a drawn Gaussian in standard deviations: the light beyond 3.5 sigma (2.3e-4 of
+// the total) is below a tenth of a grey level at any peak.
+constexpr double kProfileHalfWidth = 3.5;
 
 double smoothstep(double e0, double e1, double x) {
   const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
@@ -278,22 +281,35 @@ struct StripEmulator::Impl {
   // Solves every column: the point of the laser plane on the strip's surface that projects onto
   // the column. Joint iteration on (x, z): one Newton step of the surface equation in z and one
   // of the column equation in x per iteration, so that each iteration costs one surface
-  // evaluation and one projection. Converges to 1e-6 px in the column in 3-5 iterations.
+  // evaluation and one projection. Converges to 1e-5 px in the column and 1e-7 mm in height.
   // `step` > 1 solves every step-th column only (the others are left NaN): for the ends of a
   // blurred exposure, where interpolation is good enough.
   void solve_stripe(const StripState& st, StripeGeometry& g, int step = 1) const {
     g.resize(W);
     const bool maybe = st.s_m >= -0.5 && st.s_m <= sc.strip.length_m + 0.5;
     const double base = sc.strip.thickness_mm + st.flutter;
-    double z = base;
-    double ratio = 1.0;  // x / (roll-path x) of the previous column, about (H - z) / H
+    // Start values extrapolated linearly from the two previous columns on the strip (the
+    // surface is smooth across columns): 2-3 iterations per column instead of 4.
+    double z = base, z_prev = base;
+    double ratio = 1.0, ratio_prev = 1.0;  // x / (roll-path x), about (H - z) / H
+    int good = 0;                         // consecutive solved columns before this one
     for (int c = 0; c < W; c += (c + step < W || c == W - 1) ? step : (W - 1 - c)) {
       if (!std::isfinite(x_roll[c])) {
+        good = 0;
         if (c == W - 1) break;
         continue;
       }
       bool hit = false;
       if (maybe) {
+        const double z_last = z, ratio_last = ratio;
+        if (good >= 2 && step == 1) {
+          z = 2.0 * z - z_prev;
+          ratio = 2.0 * ratio - ratio_prev;
+        } else if (good == 0) {
+          ratio = (cam_h - z) / cam_h;
+        }
+        z_prev = z_last;
+        ratio_prev = ratio_last;
         double x = cam_x + (x_roll[c] - cam_x) * ratio;
         double sigma = 0.0;
         double row = kNaN;
@@ -310,7 +326,7 @@ struct StripEmulator::Impl {
           if (!p) break;
           row = p->row;
           const double err = c - p->col;
-          if (std::abs(err) < 1e-6 && std::abs(dz) < 1e-8) {
+          if (std::abs(err) < 1e-5 && std::abs(dz) < 1e-7) {
             ok = true;
             break;
           }
@@ -323,11 +339,14 @@ struct StripEmulator::Impl {
           g.z[c] = z;
           g.row[c] = row;
           g.on_strip[c] = 1;
-          ratio = (x - cam_x) / (x_roll[c] - cam_x);
-          if (!std::isfinite(ratio)) ratio = (cam_h - z) / cam_h;
+          // Below the camera the ratio is ill-conditioned: use the pinhole value there.
+          ratio = std::abs(x_roll[c] - cam_x) > 5.0 ? (x - cam_x) / (x_roll[c] - cam_x)
+                                                    : (cam_h - z) / cam_h;
+          ++good;
         } else {
           z = base;
           ratio = (cam_h - z) / cam_h;
+          good = 0;
         }
       }
       if (!hit) {
@@ -548,8 +567,8 @@ struct StripEmulator::Impl {
       lo_mu = std::min(lo_mu, mus[k]);
       hi_mu = std::max(hi_mu, mus[k]);
     }
-    const int r0 = std::max(0, static_cast<int>(std::floor(lo_mu - 4.0 * sigma)));
-    const int r1 = std::min(H - 1, static_cast<int>(std::ceil(hi_mu + 4.0 * sigma)));
+    const int r0 = std::max(0, static_cast<int>(std::floor(lo_mu - kProfileHalfWidth * sigma)));
+    const int r1 = std::min(H - 1, static_cast<int>(std::ceil(hi_mu + kProfileHalfWidth * sigma)));
     if (r0 > r1) return;
     constexpr int kMaxSpan = 512;
     if (r1 - r0 + 1 > kMaxSpan) {  // a stripe smeared over hundreds of rows: draw one by one
@@ -562,8 +581,8 @@ struct StripEmulator::Impl {
     const double scale = amp_dn * sigma * std::sqrt(kTwoPi);
     const double inv = 1.0 / sigma;
     for (int k = 0; k < count; ++k) {
-      const int a = std::max(r0, static_cast<int>(std::floor(mus[k] - 4.0 * sigma)));
-      const int b = std::min(r1, static_cast<int>(std::ceil(mus[k] + 4.0 * sigma)));
+      const int a = std::max(r0, static_cast<int>(std::floor(mus[k] - kProfileHalfWidth * sigma)));
+      const int b = std::min(r1, static_cast<int>(std::ceil(mus[k] + kProfileHalfWidth * sigma)));
       double lo = phi_at((a - 0.5 - mus[k]) * inv);
       for (int r = a; r <= b; ++r) {
         const double hi = phi_at((r + 0.5 - mus[k]) * inv);
@@ -735,15 +754,15 @@ struct StripEmulator::Impl {
         for (double l = 0.0; l <= len; l += 0.5) {
           const double px = x0 + dx * l, py = y0 + dy * l;
           const double fade = 0.25 + 0.75 * (l / len);
-          const int ic = static_cast<int>(std::lround(px)), ir = static_cast<int>(std::lround(py));
-          for (int r = ir - 1; r <= ir + 1; ++r) {
-            if (r < 0 || r >= H) continue;
-            T* row = img.ptr<T>(r);
-            for (int c = ic - 1; c <= ic + 1; ++c) {
-              if (c < 0 || c >= W) continue;
-              const double d2 = (c - px) * (c - px) + (r - py) * (r - py);
-              add(row + c, 0.3 * a * fade * std::exp(-d2 / 0.5), max_dn);
-            }
+          // Bilinear splat of the trail point (about 1.4 px wide after the 0.5 px steps).
+          const int ic = static_cast<int>(std::floor(px)), ir = static_cast<int>(std::floor(py));
+          const double fx = px - ic, fy = py - ir;
+          const double v = 0.6 * a * fade;
+          const double w[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
+          for (int q = 0; q < 4; ++q) {
+            const int r = ir + q / 2, c = ic + q % 2;
+            if (r < 0 || r >= H || c < 0 || c >= W) continue;
+            add(img.ptr<T>(r) + c, v * w[q], max_dn);
           }
         }
       }

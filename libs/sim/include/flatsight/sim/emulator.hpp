@@ -15,7 +15,7 @@
 /// The camera model (projection with distortion, laser plane) is `geometry::CameraModel`, built by
 /// `geometry::make_installation(scenario.installation)`: the stripe row of each column is the exact
 /// projection of the intersection of the laser plane with the surface, solved by Newton iterations
-/// to 1e-6 px in the column and 1e-9 mm in height.
+/// to 1e-5 px in the column and 1e-7 mm in height.
 
 #include <cstdint>
 #include <memory>

@@ -20,3 +20,9 @@ flatsight_add_test(NAME unit_geometry_laser_plane_calibration
                    SOURCES laser_plane_calibration_test.cpp ${FLATSIGHT_CALIBRATION_TARGETS_SRC}
                    LIBS flatsight::geometry opencv_imgproc opencv_calib3d opencv_imgcodecs)
 target_include_directories(unit_geometry_laser_plane_calibration PRIVATE ${FLATSIGHT_CALIBRATION_TARGETS_INC})
+# Runs the real `flatsight calibrate` binary from FLATSIGHT_BIN_DIR on rendered images.
+flatsight_add_test(NAME unit_geometry_calibrate_cli
+                   SOURCES calibrate_cli_test.cpp ${FLATSIGHT_CALIBRATION_TARGETS_SRC}
+                   LIBS flatsight::geometry opencv_imgproc opencv_calib3d opencv_imgcodecs
+                        nlohmann_json::nlohmann_json)
+target_include_directories(unit_geometry_calibrate_cli PRIVATE ${FLATSIGHT_CALIBRATION_TARGETS_INC})

@@ -1,10 +1,12 @@
 // Flatness profile computation per interval (the paper: 1.40 ms mean on a Pentium D; goal here
 // <= 50 us with 200 fibres), with two simple references measured in the same run so that the
 // ratio, not the noisy absolute time, is what is compared across machines:
-//   BM_Eq9BareLoop   the bare sum of sqrt(dh^2 + ds^2) over the same frames and fibres;
+//   BM_Eq9BareLoop   the bare sum of sqrt(dh^2 + ds^2) over the same frames and fibres (no
+//                    validity, no clipping, no reference, steepness or shape);
 //   BM_CopyInterval  memcpy of the interval's heights.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -68,14 +70,16 @@ void BM_Eq9BareLoop(benchmark::State& state) {
   const std::size_t f = data.records.size();
   std::vector<double> len(kFibres);
   for (auto _ : state) {
-    for (std::size_t j = 0; j < kFibres; ++j) {
-      double l = 0.0;
-      for (std::size_t i = 1; i < f; ++i) {
-        const double dh = (data.heights[i * kFibres + j] - data.heights[(i - 1) * kFibres + j]) * 1e-3;
-        const double ds = data.records[i].s_m - data.records[i - 1].s_m;
-        l += std::sqrt(dh * dh + ds * ds);
+    std::fill(len.begin(), len.end(), 0.0);
+    // Frame by frame over contiguous rows, as the library does: the simplest fast eq. (9).
+    for (std::size_t i = 1; i < f; ++i) {
+      const double ds = data.records[i].s_m - data.records[i - 1].s_m;
+      const double* h = &data.heights[i * kFibres];
+      const double* hp = &data.heights[(i - 1) * kFibres];
+      for (std::size_t j = 0; j < kFibres; ++j) {
+        const double dh = (h[j] - hp[j]) * 1e-3;
+        len[j] += std::sqrt(dh * dh + ds * ds);
       }
-      len[j] = l;
     }
     benchmark::DoNotOptimize(len.data());
     benchmark::ClobberMemory();

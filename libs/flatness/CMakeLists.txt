@@ -8,4 +8,10 @@ add_library(flatsight_flatness STATIC
 add_library(flatsight::flatness ALIAS flatsight_flatness)
 target_include_directories(flatsight_flatness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flatsight_flatness PRIVATE opencv_core opencv_imgproc opencv_imgcodecs)
+# The per-frame loops over the fibres are the hot spots of the profile computation; let them
+# vectorise: no errno from sqrt, no floating-point traps (nothing here reads errno or the FP
+# exception flags), and the loop vectoriser with its dynamic cost model (at -O2 GCC only
+# vectorises loops that need no runtime checks or epilogue).
+target_compile_options(flatsight_flatness PRIVATE
+  -fno-math-errno -fno-trapping-math -ftree-vectorize -fvect-cost-model=dynamic)
 flatsight_set_warnings(flatsight_flatness)

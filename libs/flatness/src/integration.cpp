@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 
@@ -56,51 +57,116 @@ bool IntegrationParams::validate(std::string* error) const {
 
 namespace {
 
-// Wave height (peak-to-peak, mm) and wavelength (m) of one fibre's height trace. The trace's mean
-// is removed (not a fitted line: over whole wavelengths a sinusoid correlates with a ramp, and a
-// fitted slope would eat part of the wave); H = 2 sqrt(2) RMS (exact for a sinusoid and far less
-// sensitive to one bad sample than max - min); lambda from the crossings of the trace through its
-// mean, with a hysteresis of half the RMS so that noise does not add crossings: consecutive
-// crossings are half a wavelength apart.
-void wave_of_trace(const double* s, const double* h, std::size_t m, double floor_mm,
-                   double* height_mm, double* wavelength_m) {
-  *height_mm = 0.0;
-  *wavelength_m = 0.0;
-  if (m < 3) return;
-  double mh = 0.0;
-  for (std::size_t i = 0; i < m; ++i) mh += h[i];
-  mh /= static_cast<double>(m);
-  double ss = 0.0;
-  for (std::size_t i = 0; i < m; ++i) {
-    const double r = h[i] - mh;
-    ss += r * r;
-  }
-  const double rms = std::sqrt(ss / static_cast<double>(m));
-  if (!(rms > floor_mm)) return;
-  *height_mm = 2.0 * std::sqrt(2.0) * rms;
-  const double hyst = 0.5 * rms;
-  int state = 0;  // -1 below -hyst, +1 above +hyst
-  int crossings = 0;
-  double first = 0.0, last = 0.0, zero_at = s[0];
-  double prev = h[0] - mh;
-  for (std::size_t i = 0; i < m; ++i) {
-    const double r = h[i] - mh;
-    if (i > 0 && ((prev < 0.0 && r >= 0.0) || (prev > 0.0 && r <= 0.0))) {
-      const double d = r - prev;
-      zero_at = d != 0.0 ? s[i - 1] + (s[i] - s[i - 1]) * (-prev / d) : s[i];
+// Wave height (peak-to-peak, mm) and wavelength (m) of each fibre's height trace inside [a, b]
+// (its valid samples), from the sums gathered by the eq. (9) pass. The trace's mean is removed
+// (not a fitted line: over whole wavelengths a sinusoid correlates with a ramp, and a fitted slope
+// would eat part of the wave); H = 2 sqrt(2) RMS (exact for a sinusoid and far less sensitive to
+// one bad sample than max - min); lambda from the crossings of the trace through its mean, with a
+// hysteresis of half the RMS so that noise does not add crossings: consecutive crossings are half
+// a wavelength apart. One pass over the rows, all fibres at once.
+void wave_of_traces(const FrameWindow& w, double a, double b, double floor_mm, ProfileScratch& sc,
+                    FlatnessProfile& out) {
+  const std::size_t n = static_cast<std::size_t>(w.fibre_count);
+  const std::size_t f = w.frames.size();
+  sc.mean_h.assign(n, 0.0);
+  sc.hyst.assign(n, 0.0);
+  sc.prev_r.assign(n, 0.0);
+  sc.zero_at.assign(n, 0.0);
+  sc.first_cross.assign(n, 0.0);
+  sc.last_cross.assign(n, 0.0);
+  sc.crossings.assign(n, 0);
+  sc.state.assign(n, 0.0);
+  sc.prev_s2.assign(n, 0.0);
+  bool any = false;
+  for (std::size_t j = 0; j < n; ++j) {
+    out.wave_height_mm[j] = 0.0;
+    out.wavelength_m[j] = 0.0;
+    const std::uint32_t m = sc.count[j];
+    if (m < 3) {
+      sc.hyst[j] = -1.0;  // no wave estimate
+      continue;
     }
-    prev = r;
-    const int now = r > hyst ? 1 : (r < -hyst ? -1 : 0);
-    if (now != 0 && now != state) {
-      if (state != 0) {
-        if (crossings == 0) first = zero_at;
-        last = zero_at;
-        ++crossings;
+    const double mean = sc.sum_h[j] / m;
+    const double var = std::max(0.0, sc.sum_h2[j] / m - mean * mean);
+    const double rms = std::sqrt(var);
+    if (!(rms > floor_mm)) {
+      sc.hyst[j] = -1.0;
+      continue;
+    }
+    out.wave_height_mm[j] = 2.0 * std::sqrt(2.0) * rms;
+    sc.mean_h[j] = sc.h0[j] + mean;
+    sc.hyst[j] = 0.5 * rms;
+    any = true;
+  }
+  if (!any) return;
+  // Until a fibre's first crossing is seen its "last zero" is the interval start; a previous
+  // residual of 0 means "no sample yet" (no crossing can be detected against it).
+  std::fill(sc.zero_at.begin(), sc.zero_at.end(), a);
+  const double* mean_h = sc.mean_h.data();
+  const double* hyst = sc.hyst.data();
+  double* prev_r = sc.prev_r.data();
+  double* prev_s = sc.prev_s2.data();
+  double* zero_at = sc.zero_at.data();
+  double* state = sc.state.data();
+  sc.active.resize(n);
+  sc.events.resize(n);
+  double* active = sc.active.data();
+  double* events = sc.events.data();
+  for (std::size_t j = 0; j < n; ++j) active[j] = hyst[j] >= 0.0 ? 1.0 : 0.0;
+  // One fibre's sample: the mean crossing (interpolated zero) and the hysteresis state machine.
+  auto handle = [&](std::size_t j, double s, double r) {
+    const double pr = prev_r[j];
+    if ((pr < 0.0 && r >= 0.0) || (pr > 0.0 && r <= 0.0)) zero_at[j] = prev_s[j] + (s - prev_s[j]) * (-pr / (r - pr));
+    const double hy = hyst[j];
+    const double now = (r > hy ? 1.0 : 0.0) - (r < -hy ? 1.0 : 0.0);
+    if (now != 0.0 && now != state[j]) {
+      if (state[j] != 0.0) {
+        if (sc.crossings[j] == 0) sc.first_cross[j] = zero_at[j];
+        sc.last_cross[j] = zero_at[j];
+        ++sc.crossings[j];
       }
-      state = now;
+      state[j] = now;
+    }
+  };
+  for (std::size_t i = 0; i < f; ++i) {
+    const double s = w.frames[i].s_m;
+    if (s < a || s > b) continue;
+    const double* hrow = w.heights_mm.data() + i * n;
+    const std::uint8_t* vrow = w.valid.data() + i * n;
+    if (std::memchr(vrow, 0, n) == nullptr) {
+      // A complete row: find the few fibres with an event in one branch-free (vectorised) pass,
+      // handle those, then move every fibre on.
+      for (std::size_t j = 0; j < n; ++j) {
+        // Non-short-circuit logic so that the loop is if-converted and vectorised; a superset of
+        // the events `handle` acts on is enough.
+        const double r = hrow[j] - mean_h[j];
+        const double pr = prev_r[j];
+        const double hy = hyst[j];
+        const double st = state[j];
+        const double cross = (pr * r < 0.0 ? 1.0 : 0.0) + (r == 0.0 ? 1.0 : 0.0);
+        const double now = (r > hy ? 1.0 : 0.0) - (r < -hy ? 1.0 : 0.0);
+        // now * (now - st) > 0 exactly when now != 0 and now != st (values in {-1, 0, 1}).
+        events[j] = (cross + now * (now - st)) * active[j];
+      }
+      for (std::size_t j = 0; j < n; ++j)
+        if (events[j] != 0.0) handle(j, s, hrow[j] - mean_h[j]);
+      for (std::size_t j = 0; j < n; ++j) {
+        prev_r[j] = hrow[j] - mean_h[j];
+        prev_s[j] = s;
+      }
+    } else {
+      for (std::size_t j = 0; j < n; ++j) {
+        if (vrow[j] == 0 || active[j] == 0.0) continue;
+        const double r = hrow[j] - mean_h[j];
+        handle(j, s, r);
+        prev_r[j] = r;
+        prev_s[j] = s;
+      }
     }
   }
-  if (crossings >= 2) *wavelength_m = 2.0 * (last - first) / static_cast<double>(crossings - 1);
+  for (std::size_t j = 0; j < n; ++j)
+    if (sc.crossings[j] >= 2)
+      out.wavelength_m[j] = 2.0 * (sc.last_cross[j] - sc.first_cross[j]) / static_cast<double>(sc.crossings[j] - 1);
 }
 
 }  // namespace
@@ -179,98 +245,185 @@ void compute_profile(const FrameWindow& w, std::uint32_t interval, double a, dou
   out.integrated_length_m = covered;
   q.coverage = covered / (b - a);
 
-  // Eq. (9) per fibre, piece by piece between holes.
+  // Eq. (9), frame by frame over all fibres at once (rows are contiguous, so the common case --
+  // two consecutive complete frames -- is one tight loop over the fibres), piece by piece
+  // between holes. Per fibre: the last valid sample (prev_*), the accumulated excess over the
+  // flat length, whether the fibre is still valid, and how many samples were bridged.
   scratch.excess_m.assign(n, 0.0);
-  scratch.fibre_ok.assign(n, 1);
+  scratch.fibre_ok.assign(n, covered > 0.0 ? 1 : 0);
   scratch.interpolated.assign(n, 0);
-  scratch.trace_s.resize(f);
-  scratch.trace_h.resize(f);
+  scratch.prev_s.assign(n, 0.0);
+  scratch.prev_h.assign(n, 0.0);
+  scratch.prev_i.assign(n, 0);
+  scratch.have_prev.assign(n, 0);
+  scratch.sum_h.assign(n, 0.0);
+  scratch.sum_h2.assign(n, 0.0);
+  scratch.h0.assign(n, 0.0);
+  scratch.count.assign(n, 0);
+  double* excess = scratch.excess_m.data();
+  std::uint8_t* fok = scratch.fibre_ok.data();
+  std::uint32_t* interp = scratch.interpolated.data();
+  double* prev_s = scratch.prev_s.data();
+  double* prev_h = scratch.prev_h.data();
+  std::uint32_t* prev_i = scratch.prev_i.data();
+  std::uint8_t* have_prev = scratch.have_prev.data();
+  const double* heights = w.heights_mm.data();
+  const std::uint8_t* vmask = w.valid.data();
   const double gap = params.max_gap_m;
-  for (std::size_t j = 0; j < n; ++j) {
-    double excess = 0.0;
-    bool ok = covered > 0.0;
-    std::uint32_t interp = 0;
-    bool have_prev = false;
-    double prev_s = 0.0, prev_h = 0.0;
-    std::size_t prev_i = 0, piece_i = 0;
-    double piece_s = fr[0].s_m;
-    std::size_t m = 0;  // trace samples inside [a, b]
-    // Bridges the end of a piece (last valid sample .. piece end) by holding the last height.
-    auto close_piece = [&](std::size_t end_i) {
-      const double end_s = fr[end_i].s_m;
-      if (!have_prev) {
-        if (clip_len(piece_s, end_s, a, b) > 0.0) {
-          if (end_s - piece_s > gap) ok = false;
-          interp += static_cast<std::uint32_t>(end_i - piece_i + 1);
-        }
-      } else if (clip_len(prev_s, end_s, a, b) > 0.0) {
-        if (end_s - prev_s > gap) ok = false;
-        interp += static_cast<std::uint32_t>(end_i - prev_i);
-      }
-    };
-    bool done = false;
-    for (std::size_t i = 0; i < f && !done; ++i) {
-      if (i > 0 && fr[i].hole_before) {
-        close_piece(i - 1);
-        have_prev = false;
-        piece_i = i;
-        piece_s = fr[i].s_m;
-      }
-      if (w.valid[i * n + j] == 0) continue;
-      const double s = fr[i].s_m;
-      const double hmm = w.heights_mm[i * n + j];
-      const double h = hmm * 1e-3;
-      if (s >= a && s <= b) {
-        scratch.trace_s[m] = s;
-        scratch.trace_h[m] = hmm;
-        ++m;
-      }
-      if (!have_prev) {
-        if (clip_len(piece_s, s, a, b) > 0.0) {
-          if (s - piece_s > gap) ok = false;
-          interp += static_cast<std::uint32_t>(i - piece_i);
-        }
-      } else {
-        const double ds = s - prev_s;
-        const double lo = std::max(prev_s, a);
-        const double hi = std::min(s, b);
-        if (hi > lo && ds > 0.0) {
-          if (i - prev_i > 1) {
-            if (ds > gap) ok = false;
-            interp += static_cast<std::uint32_t>(i - prev_i - 1);
-          }
-          const double dh = h - prev_h;
-          // sqrt(dh^2 + ds^2) - ds, without the cancellation.
-          const double chord_excess = dh * dh / (std::sqrt(dh * dh + ds * ds) + ds);
-          excess += chord_excess * ((hi - lo) / ds);
-        }
-      }
-      have_prev = true;
-      prev_s = s;
-      prev_h = h;
-      prev_i = i;
-      if (s >= b) done = true;
+
+  // Which rows are complete (every fibre valid).
+  scratch.row_full.assign(f, 0);
+  for (std::size_t i = 0; i < f; ++i) {
+    scratch.row_full[i] = std::memchr(vmask + i * n, 0, n) == nullptr ? 1 : 0;
+  }
+
+  // While `uniform` >= 0 every fibre's last valid sample is row `uniform` (per-fibre state is not
+  // kept up to date; `materialise` writes it out when a row with invalid fibres comes).
+  std::ptrdiff_t uniform = -1;
+  auto materialise = [&] {
+    if (uniform < 0) return;
+    const auto u = static_cast<std::size_t>(uniform);
+    const double* hu = heights + u * n;
+    for (std::size_t j = 0; j < n; ++j) {
+      prev_s[j] = fr[u].s_m;
+      prev_h[j] = hu[j] * 1e-3;
+      prev_i[j] = static_cast<std::uint32_t>(u);
+      have_prev[j] = 1;
     }
-    if (!done) close_piece(f - 1);
-    scratch.excess_m[j] = excess;
-    scratch.fibre_ok[j] = ok ? 1 : 0;
-    scratch.interpolated[j] = interp;
-    if (ok) {
-      double hh = 0.0, lambda = 0.0;
-      wave_of_trace(scratch.trace_s.data(), scratch.trace_h.data(), m, params.wave_floor_mm, &hh,
-                    &lambda);
-      out.wave_height_mm[j] = hh;
-      out.wavelength_m[j] = lambda;
-      if (lambda > 0.0) {
-        out.steepness_pct[j] = 100.0 * (hh * 1e-3) / lambda;
-      } else if (hh > 0.0 && covered > 0.0 && excess > 0.0) {
-        // Less than a wave between crossings: the steepness of the sinusoid with this fibre's
-        // elongation, S = (200 / pi) sqrt(dL / L) (from dL / L = (pi H / 2 lambda)^2), and the
-        // wavelength that goes with H.
-        const double e = excess / covered;
-        out.steepness_pct[j] = (200.0 / kPi) * std::sqrt(e);
-        out.wavelength_m[j] = kPi * (hh * 1e-3) / (2.0 * std::sqrt(e));
+    uniform = -1;
+  };
+  std::size_t piece_i = 0;
+  double piece_s = fr[0].s_m;
+  // Bridges the end of a piece (last valid sample .. row end_i) by holding the last height.
+  auto close_piece = [&](std::size_t end_i) {
+    materialise();
+    const double end_s = fr[end_i].s_m;
+    for (std::size_t j = 0; j < n; ++j) {
+      if (have_prev[j] == 0) {
+        if (clip_len(piece_s, end_s, a, b) > 0.0) {
+          if (end_s - piece_s > gap) fok[j] = 0;
+          interp[j] += static_cast<std::uint32_t>(end_i - piece_i + 1);
+        }
+      } else if (prev_s[j] < end_s && clip_len(prev_s[j], end_s, a, b) > 0.0) {
+        if (end_s - prev_s[j] > gap) fok[j] = 0;
+        interp[j] += static_cast<std::uint32_t>(end_i - prev_i[j]);
       }
+    }
+  };
+
+  std::size_t last_row = f - 1;
+  bool all_started = false;  // every fibre has its first trace sample (h0)
+  for (std::size_t i = 0; i < f; ++i) {
+    const double s = fr[i].s_m;
+    const double* hrow = heights + i * n;
+    const std::uint8_t* vrow = vmask + i * n;
+    if (i > 0 && fr[i].hole_before) {
+      close_piece(i - 1);
+      std::fill_n(have_prev, n, 0);
+      piece_i = i;
+      piece_s = s;
+    }
+    const bool in_interval = s >= a && s <= b;
+    if (in_interval && scratch.row_full[i] != 0 && all_started) {
+      // Trace sums for the wave estimate, relative to each fibre's first sample (numerically safe).
+      double* sh = scratch.sum_h.data();
+      double* sh2 = scratch.sum_h2.data();
+      const double* h0 = scratch.h0.data();
+      std::uint32_t* cnt = scratch.count.data();
+      for (std::size_t j = 0; j < n; ++j) {
+        const double d = hrow[j] - h0[j];
+        sh[j] += d;
+        sh2[j] += d * d;
+        ++cnt[j];
+      }
+    } else if (in_interval) {
+      all_started = true;
+      for (std::size_t j = 0; j < n; ++j) {
+        all_started = all_started && (vrow[j] != 0 || scratch.count[j] > 0);
+        if (vrow[j] == 0) continue;
+        if (scratch.count[j] == 0) scratch.h0[j] = hrow[j];
+        const double d = hrow[j] - scratch.h0[j];
+        scratch.sum_h[j] += d;
+        scratch.sum_h2[j] += d * d;
+        ++scratch.count[j];
+      }
+    }
+    if (uniform >= 0 && static_cast<std::size_t>(uniform) == i - 1 && scratch.row_full[i] != 0) {
+      // Fast path: every fibre goes from row i - 1 to row i.
+      const double ps = fr[i - 1].s_m;
+      const double ds = s - ps;
+      const double lo = std::max(ps, a);
+      const double hi = std::min(s, b);
+      if (hi > lo && ds > 0.0) {
+        const double wgt = (hi - lo) / ds;
+        const double ds2 = ds * ds;
+        const double* hp = heights + (i - 1) * n;
+        // The excess over the flat length, sqrt(dh^2 + ds^2) - ds: the cancellation costs at most
+        // an ulp of ds (1e-17 m) per chord, 1e-11 I-units per interval; no division, and the loop
+        // vectorises (the target is built with -fno-math-errno).
+        for (std::size_t j = 0; j < n; ++j) {
+          const double dh = (hrow[j] - hp[j]) * 1e-3;
+          excess[j] += (std::sqrt(dh * dh + ds2) - ds) * wgt;
+        }
+      }
+      uniform = static_cast<std::ptrdiff_t>(i);
+    } else {
+      materialise();
+      for (std::size_t j = 0; j < n; ++j) {
+        if (vrow[j] == 0) continue;
+        const double h = hrow[j] * 1e-3;
+        if (have_prev[j] == 0) {
+          if (clip_len(piece_s, s, a, b) > 0.0) {
+            if (s - piece_s > gap) fok[j] = 0;
+            interp[j] += static_cast<std::uint32_t>(i - piece_i);
+          }
+        } else {
+          const double ds = s - prev_s[j];
+          const double lo = std::max(prev_s[j], a);
+          const double hi = std::min(s, b);
+          if (hi > lo && ds > 0.0) {
+            if (i - prev_i[j] > 1) {
+              if (ds > gap) fok[j] = 0;
+              interp[j] += static_cast<std::uint32_t>(i - prev_i[j] - 1);
+            }
+            const double dh = h - prev_h[j];
+            excess[j] += (std::sqrt(dh * dh + ds * ds) - ds) * ((hi - lo) / ds);
+          }
+        }
+        have_prev[j] = 1;
+        prev_s[j] = s;
+        prev_h[j] = h;
+        prev_i[j] = static_cast<std::uint32_t>(i);
+      }
+      if (scratch.row_full[i] != 0) uniform = static_cast<std::ptrdiff_t>(i);
+    }
+    if (s >= b) {
+      last_row = i;
+      break;
+    }
+  }
+  // The end of the data: fibres whose last valid sample is before the last row are held flat.
+  close_piece(last_row);
+
+  // Wave height and wavelength per fibre (eq. 2), from the trace inside [a, b].
+  wave_of_traces(w, a, b, params.wave_floor_mm, scratch, out);
+  for (std::size_t j = 0; j < n; ++j) {
+    if (fok[j] == 0) {
+      out.wave_height_mm[j] = 0.0;
+      out.wavelength_m[j] = 0.0;
+      continue;
+    }
+    const double hh = out.wave_height_mm[j];
+    const double lambda = out.wavelength_m[j];
+    if (lambda > 0.0) {
+      out.steepness_pct[j] = 100.0 * (hh * 1e-3) / lambda;
+    } else if (hh > 0.0 && covered > 0.0 && excess[j] > 0.0) {
+      // Less than a wave between crossings: the steepness of the sinusoid with this fibre's
+      // elongation, S = (200 / pi) sqrt(dL / L) (from dL / L = (pi H / 2 lambda)^2), and the
+      // wavelength that goes with H.
+      const double e = excess[j] / covered;
+      out.steepness_pct[j] = (200.0 / kPi) * std::sqrt(e);
+      out.wavelength_m[j] = kPi * (hh * 1e-3) / (2.0 * std::sqrt(e));
     }
   }
 

@@ -129,6 +129,8 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
   thread_local std::vector<double> pattern;  // kPatterned.size() x n, then u and Legendre rows
   thread_local std::size_t cached_n = 0;
   thread_local double cached_key[4] = {0, 0, 0, 0};
+  thread_local std::array<std::array<double, kMaxDegree + 1>, kMaxDegree + 1> full_gram{};
+  thread_local std::array<double, kPatterned.size()> full_tmean{}, full_stt{};
   const double key[4] = {params.edge_onset, params.centre_halfwidth, params.quarter_width,
                          static_cast<double>(degree)};
   const std::size_t np = kPatterned.size();
@@ -141,6 +143,24 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
       pattern[np * n + j] = u;
       for (int k = 0; k <= kMaxDegree; ++k)
         pattern[(np + 1 + static_cast<std::size_t>(k)) * n + j] = legendre(k, u);
+    }
+    // With every fibre valid (the usual case) the normal matrix and the pattern statistics do not
+    // depend on the profile: compute them once.
+    for (int r = 0; r <= kMaxDegree; ++r)
+      for (int c = 0; c <= kMaxDegree; ++c) {
+        double acc = 0.0;
+        for (std::size_t j = 0; j < n; ++j)
+          acc += pattern[(np + 1 + static_cast<std::size_t>(r)) * n + j] * pattern[(np + 1 + static_cast<std::size_t>(c)) * n + j];
+        full_gram[static_cast<std::size_t>(r)][static_cast<std::size_t>(c)] = acc;
+      }
+    for (std::size_t c = 0; c < np; ++c) {
+      double st = 0.0;
+      for (std::size_t j = 0; j < n; ++j) st += pattern[c * n + j];
+      const double tm = st / static_cast<double>(n);
+      double stt = 0.0;
+      for (std::size_t j = 0; j < n; ++j) stt += (pattern[c * n + j] - tm) * (pattern[c * n + j] - tm);
+      full_tmean[c] = tm;
+      full_stt[c] = stt;
     }
     cached_n = n;
     std::copy(key, key + 4, cached_key);
@@ -180,18 +200,29 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
   const int m = std::min(degree + 1, used);
   std::array<std::array<double, kMaxDegree + 1>, kMaxDegree + 1> a{};
   std::array<double, kMaxDegree + 1> b{};
-  for (std::size_t j = 0; j < n; ++j) {
-    if (mask[j] == 0) continue;
-    const double v = iunits[j];
+  const bool all_valid = static_cast<std::size_t>(used) == n;
+  if (all_valid) {
+    a = full_gram;
     for (int r = 0; r < m; ++r) {
-      const double pr = leg(r, j);
-      b[static_cast<std::size_t>(r)] += pr * v;
-      for (int c = r; c < m; ++c) a[static_cast<std::size_t>(r)][static_cast<std::size_t>(c)] += pr * leg(c, j);
+      const double* pr = &pattern[(np + 1 + static_cast<std::size_t>(r)) * n];
+      double acc = 0.0;
+      for (std::size_t j = 0; j < n; ++j) acc += pr[j] * iunits[j];
+      b[static_cast<std::size_t>(r)] = acc;
     }
+  } else {
+    for (std::size_t j = 0; j < n; ++j) {
+      if (mask[j] == 0) continue;
+      const double v = iunits[j];
+      for (int r = 0; r < m; ++r) {
+        const double pr = leg(r, j);
+        b[static_cast<std::size_t>(r)] += pr * v;
+        for (int c = r; c < m; ++c) a[static_cast<std::size_t>(r)][static_cast<std::size_t>(c)] += pr * leg(c, j);
+      }
+    }
+    for (int r = 0; r < m; ++r)
+      for (int c = 0; c < r; ++c)
+        a[static_cast<std::size_t>(r)][static_cast<std::size_t>(c)] = a[static_cast<std::size_t>(c)][static_cast<std::size_t>(r)];
   }
-  for (int r = 0; r < m; ++r)
-    for (int c = 0; c < r; ++c)
-      a[static_cast<std::size_t>(r)][static_cast<std::size_t>(c)] = a[static_cast<std::size_t>(c)][static_cast<std::size_t>(r)];
   if (solve(a, b, m)) {
     for (int k = 1; k < m; ++k) out.coefficients[static_cast<std::size_t>(k - 1)] = b[static_cast<std::size_t>(k)];
     double ss = 0.0;
@@ -245,16 +276,22 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
     if (mask[j] != 0) sdd += (iunits[j] - mean) * (iunits[j] - mean);
   for (std::size_t c = 0; c < np; ++c) {
     const double* t = &pattern[c * n];
-    double st = 0.0;
-    for (std::size_t j = 0; j < n; ++j)
-      if (mask[j] != 0) st += t[j];
-    const double tmean = st / used;
     double sdt = 0.0, stt = 0.0;
-    for (std::size_t j = 0; j < n; ++j) {
-      if (mask[j] == 0) continue;
-      const double dt = t[j] - tmean;
-      sdt += (iunits[j] - mean) * dt;
-      stt += dt * dt;
+    if (all_valid) {
+      // sum (d_j - mean)(t_j - tmean) = sum (d_j - mean) t_j: the d residuals sum to zero.
+      for (std::size_t j = 0; j < n; ++j) sdt += (iunits[j] - mean) * t[j];
+      stt = full_stt[c];
+    } else {
+      double st = 0.0;
+      for (std::size_t j = 0; j < n; ++j)
+        if (mask[j] != 0) st += t[j];
+      const double tmean = st / used;
+      for (std::size_t j = 0; j < n; ++j) {
+        if (mask[j] == 0) continue;
+        const double dt = t[j] - tmean;
+        sdt += (iunits[j] - mean) * dt;
+        stt += dt * dt;
+      }
     }
     const double den = std::sqrt(sdd * stt);
     const double r = den > 0.0 ? sdt / den : 0.0;

@@ -108,9 +108,11 @@ struct FrameWindow {
 
 /// Working memory of `compute_profile`, reused across calls so that it does not allocate.
 struct ProfileScratch {
-  std::vector<double> excess_m, trace_s, trace_h;
-  std::vector<std::uint8_t> fibre_ok;
-  std::vector<std::uint32_t> interpolated;
+  std::vector<double> excess_m, prev_s, prev_h, sum_h, sum_h2, h0;
+  std::vector<double> mean_h, hyst, prev_r, prev_s2, zero_at, first_cross, last_cross, state, active,
+      events;
+  std::vector<std::uint32_t> interpolated, prev_i, count, crossings;
+  std::vector<std::uint8_t> fibre_ok, have_prev, row_full;
   ShapeResult shape;
 };
 

@@ -11,3 +11,7 @@ flatsight_add_test(NAME system_dds_types SOURCES dds_types_test.cpp
   LIBS flatsight_test_support LABELS system TIMEOUT 600)
 target_compile_definitions(system_dds_types PRIVATE DDS_PEER="$<TARGET_FILE:dds_peer>")
 add_dependencies(system_dds_types dds_peer flatsight)
+
+flatsight_add_test(NAME system_acquisition SOURCES acquisition_test.cpp
+  LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 300)
+add_dependencies(system_acquisition flatsight-acquisition)

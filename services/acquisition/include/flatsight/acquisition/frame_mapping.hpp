@@ -1,0 +1,26 @@
+#pragma once
+/// The one place where camera images meet the IDL type: cv::Mat and Aravis buffers into
+/// flatsight::idl::Frame (RAW encoding). Pixels are copied row by row into a packed layout
+/// (step = width * bytes per pixel); the frame's pixel vector is reused between calls.
+
+#include <string>
+
+#include <opencv2/core/mat.hpp>
+
+#include <flatsight/idl/Frame.h>
+
+struct _ArvBuffer;  // Aravis' buffer type (ArvBuffer), declared in <arv.h>
+
+namespace flatsight::acquisition {
+
+/// Fills width, height, step, bits_per_pixel, pixel_format, encoding and pixels of `frame` from
+/// `image`: CV_8UC1 (MONO8), CV_16UC1 (MONO16, `bits_per_pixel` significant bits: 10, 12 or 16),
+/// CV_8UC3/CV_8UC4 (converted to grey, MONO8). Returns false with `error` set for anything else
+/// (and for images larger than FRAME_MAX_BYTES). Never throws.
+bool mat_to_frame(const cv::Mat& image, int bits_per_pixel, idl::Frame& frame, std::string* error);
+
+/// The same from a completed Aravis buffer: Mono8 (MONO8) and the unpacked Mono10, Mono12,
+/// Mono16 formats (MONO16). Packed and colour formats give false with `error` naming the format.
+bool arv_buffer_to_frame(_ArvBuffer* buffer, idl::Frame& frame, std::string* error);
+
+}  // namespace flatsight::acquisition

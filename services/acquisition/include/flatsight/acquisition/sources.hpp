@@ -1,0 +1,59 @@
+#pragma once
+/// The camera and speed sources that ship, and the factory that picks them from the config.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "flatsight/acquisition/camera_source.hpp"
+#include "flatsight/acquisition/config.hpp"
+#include "flatsight/acquisition/speed_source.hpp"
+
+namespace flatsight::sim {
+class StripEmulator;
+}
+
+namespace flatsight::acquisition {
+
+/// One strip emulator shared by the emulator camera and the emulator velocimeter, and the
+/// monotonic instant that is scenario time 0 (so both stamp on the same clock).
+struct EmulatorClock {
+  std::shared_ptr<const sim::StripEmulator> emulator;
+  std::int64_t t0_ns = 0;   ///< CLOCK_MONOTONIC ns of scenario time 0
+  std::string name;         ///< "emulator:<scenario name>"
+  /// Scenario time of a monotonic instant, s.
+  double time_s(std::int64_t monotonic_ns) const { return 1e-9 * static_cast<double>(monotonic_ns - t0_ns); }
+};
+
+/// Builds the emulator of `config` starting now. Throws std::invalid_argument for a scenario the
+/// emulator refuses (start-up only).
+std::shared_ptr<const EmulatorClock> make_emulator_clock(const EmulatorConfig& config);
+
+/// The emulator camera: renders the frame whose exposure is centred on each scheduled frame
+/// time; the next frame time is the last one plus 1 / rate. Rate limits: the configured ones.
+std::unique_ptr<CameraSource> make_emulator_camera(std::shared_ptr<const EmulatorClock> clock,
+                                                   const CameraConfig& config);
+/// A GenICam / GigE Vision camera through Aravis; null with `error` when built without Aravis.
+std::unique_ptr<CameraSource> make_aravis_camera(const CameraConfig& config, std::string* error);
+/// A video device or file through OpenCV's VideoCapture.
+std::unique_ptr<CameraSource> make_video_camera(const CameraConfig& config);
+
+/// The emulator's velocimeter (noise and dropouts as the scenario says).
+std::unique_ptr<SpeedSource> make_emulator_speed(std::shared_ptr<const EmulatorClock> clock);
+/// A Modbus TCP register (libmodbus), read once per read().
+std::unique_ptr<SpeedSource> make_modbus_speed(const ModbusConfig& config);
+
+/// Decodes 1 or 2 registers as `format` ("uint16", "int16", "uint32", "int32", "float32") with
+/// `word_order` ("big": registers[0] is the high word). Pure; used by the Modbus source.
+double decode_registers(const std::uint16_t* registers, const std::string& format,
+                        const std::string& word_order);
+
+/// The sources of a configuration. Null camera with `error` if the kind is not available.
+struct Sources {
+  std::shared_ptr<const EmulatorClock> clock;  ///< set when an emulator source is used
+  std::unique_ptr<CameraSource> camera;
+  std::unique_ptr<SpeedSource> speed;          ///< null for speed.source = none
+};
+Sources make_sources(const AcquisitionConfig& config, std::string* error);
+
+}  // namespace flatsight::acquisition

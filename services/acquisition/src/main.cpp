@@ -1,0 +1,135 @@
+// flatsight-acquisition: frames from a camera source and speed from a speed source, published on
+// flatsight/frames and flatsight/speed, the frame rate following the strip speed.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <flatsight/idl/SpeedSamplePubSubTypes.h>
+
+#include "flatsight/acquisition/config.hpp"
+#include "flatsight/acquisition/service.hpp"
+#include "flatsight/acquisition/sources.hpp"
+#include "flatsight/dds/endpoints.hpp"
+#include "flatsight/dds/frame_type.hpp"
+#include "flatsight/dds/health.hpp"
+#include "flatsight/dds/signals.hpp"
+#include "flatsight/dds/topics.hpp"
+
+namespace acq = flatsight::acquisition;
+namespace fsdds = flatsight::dds;
+
+namespace {
+
+class DdsOutputs final : public acq::Outputs {
+ public:
+  explicit DdsOutputs(fsdds::Participant& participant)
+      : frames_(participant, fsdds::kFramesTopic), speed_(participant, fsdds::kSpeedTopic) {}
+  bool write_frame(const flatsight::idl::Frame& frame) override { return frames_.write(frame); }
+  bool write_speed(const flatsight::idl::SpeedSample& sample) override { return speed_.write(sample); }
+
+ private:
+  fsdds::Writer<fsdds::FrameTypeSupport> frames_;
+  fsdds::Writer<flatsight::idl::SpeedSamplePubSubType> speed_;
+};
+
+void publish_status(const acq::Status& s, fsdds::HealthPublisher& health) {
+  const auto& c = s.counters;
+  health.set_counter("frames", c.frames);
+  health.set_counter("grab_errors", c.grab_errors);
+  health.set_counter("grab_timeouts", c.grab_timeouts);
+  health.set_counter("camera_lost", c.camera_lost);
+  health.set_counter("connect_failures", c.connect_failures);
+  health.set_counter("reconnects", c.reconnects);
+  health.set_counter("camera_connected", s.camera_connected ? 1 : 0);
+  health.set_counter("rate_changes", c.rate_changes);
+  health.set_counter("rate_errors", c.rate_errors);
+  health.set_counter("rate_mhz", static_cast<std::uint64_t>(s.rate_hz * 1000.0 + 0.5));
+  health.set_counter("speed_samples", c.speed_samples);
+  health.set_counter("speed_invalid", c.speed_invalid);
+  health.set_counter("speed_valid", s.speed_valid ? 1 : 0);
+  health.set_counter("speed_mmps",
+                     s.speed_mps > 0.0 ? static_cast<std::uint64_t>(s.speed_mps * 1000.0 + 0.5) : 0);
+  health.set_counter("write_failures", c.write_failures);
+  health.set_state(s.state, s.message);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  fsdds::TerminationSignals signals;  // first, so that every thread inherits the blocked mask
+
+  CLI::App app{
+      "flatsight-acquisition: publishes camera frames on flatsight/frames and strip speed on\n"
+      "flatsight/speed; the frame rate follows the speed (rate = speed * camera.frames_per_m,\n"
+      "within the camera's limits). Runs until SIGINT or SIGTERM. See docs/acquisition.md."};
+  std::string config_file;
+  int domain = -1;
+  std::string profiles;
+  app.add_option("--config", config_file, "configuration file (e.g. deploy/config/acquisition.yaml)")
+      ->required();
+  app.add_option("--domain", domain, "DDS domain (default: $FLATSIGHT_DOMAIN, else 0)")
+      ->check(CLI::Range(0, 232));
+  app.add_option("--dds-profiles", profiles,
+                 "Fast DDS XML profiles (default: $FLATSIGHT_DDS_PROFILES, else Fast DDS defaults)");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+
+  const acq::ConfigLoad load = acq::load_config_file(config_file);
+  if (!load.ok()) {
+    std::fprintf(stderr, "flatsight-acquisition: %s\n", load.errors.front().c_str());
+    return 2;
+  }
+  const acq::AcquisitionConfig& config = load.config;
+
+  std::string error;
+  acq::Sources sources = acq::make_sources(config, &error);
+  if (!sources.camera) {
+    std::fprintf(stderr, "flatsight-acquisition: %s\n", error.c_str());
+    return 2;
+  }
+
+  fsdds::ParticipantOptions options;
+  options.profiles_file = profiles;
+  options.domain = domain;
+  options.name = "flatsight-acquisition";
+  auto participant = fsdds::Participant::create(options, &error);
+  if (!participant) {
+    std::fprintf(stderr, "flatsight-acquisition: %s\n", error.c_str());
+    return 1;
+  }
+
+  int rc = 0;
+  try {
+    DdsOutputs outputs(*participant);
+    fsdds::HealthPublisher health(*participant, "acquisition",
+                                  std::chrono::milliseconds(config.health_period_ms));
+    const std::string camera_name = sources.camera->name();
+    const std::string speed_name = sources.speed ? sources.speed->name() : "none";
+    acq::AcquisitionService service(config.camera, config.speed, std::move(sources.camera),
+                                    std::move(sources.speed), outputs, &health.processing(),
+                                    &health.latency());
+    health.on_report([&service](fsdds::HealthPublisher& h) { publish_status(service.status(), h); });
+    std::fprintf(stderr, "flatsight-acquisition: domain %d, camera %s, speed %s\n", participant->domain(),
+                 camera_name.c_str(), speed_name.c_str());
+    service.start();
+    while (!signals.wait_for(std::chrono::milliseconds(500))) {
+    }
+    std::fprintf(stderr, "flatsight-acquisition: signal %d, stopping\n", signals.signal());
+    service.stop();
+    const auto s = service.status();
+    std::fprintf(stderr, "flatsight-acquisition: %llu frames, %llu speed samples, %llu reconnects\n",
+                 static_cast<unsigned long long>(s.counters.frames),
+                 static_cast<unsigned long long>(s.counters.speed_samples),
+                 static_cast<unsigned long long>(s.counters.reconnects));
+    health.on_report(nullptr);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "flatsight-acquisition: %s\n", e.what());
+    rc = 1;
+  }
+  return rc;
+}

@@ -1,0 +1,70 @@
+#include <catch2/catch.hpp>
+
+#include <cstdlib>
+#include <string>
+
+#include "flatsight/acquisition/config.hpp"
+#include "flatsight/common/config.hpp"
+
+using namespace flatsight::acquisition;
+using flatsight::common::Config;
+
+namespace {
+ConfigLoad load(const std::string& text) {
+  return load_config(Config::load_string(text, "acq.yaml"), "");
+}
+std::string source_dir() {
+  const char* dir = std::getenv("FLATSIGHT_SOURCE_DIR");
+  return dir != nullptr ? dir : ".";
+}
+}  // namespace
+
+TEST_CASE("an empty configuration gives the documented defaults", "[acquisition][config]") {
+  const auto c = load("{}");
+  REQUIRE(c.ok());
+  CHECK(c.config.camera.source == "emulator");
+  CHECK(c.config.camera.frames_per_m == 20.0);
+  CHECK(c.config.camera.min_rate_hz == 5.0);
+  CHECK(c.config.camera.max_rate_hz == 250.0);
+  CHECK(c.config.speed.source == "emulator");
+  CHECK(c.config.speed.modbus.port == 502);
+}
+
+TEST_CASE("a wrong value is reported with the file and the key", "[acquisition][config]") {
+  const auto c = load("camera:\n  source: firewire\n");
+  REQUIRE_FALSE(c.ok());
+  CHECK(c.errors.front().find("acq.yaml") != std::string::npos);
+  CHECK(c.errors.front().find("'camera.source'") != std::string::npos);
+  CHECK(c.errors.front().find("firewire") != std::string::npos);
+
+  const auto port = load("speed:\n  modbus:\n    port: 70000\n");
+  REQUIRE_FALSE(port.ok());
+  CHECK(port.errors.front().find("'speed.modbus.port'") != std::string::npos);
+}
+
+TEST_CASE("a misspelt key is an error, not ignored", "[acquisition][config]") {
+  const auto c = load("camera:\n  frames_per_metre: 30\n");
+  REQUIRE_FALSE(c.ok());
+  CHECK(c.errors.front().find("camera.frames_per_metre") != std::string::npos);
+}
+
+TEST_CASE("rate limits in the wrong order are refused naming the key", "[acquisition][config]") {
+  const auto c = load("camera:\n  min_rate_hz: 100\n  max_rate_hz: 50\n");
+  REQUIRE_FALSE(c.ok());
+  CHECK(c.errors.front().find("'camera.min_rate_hz'") != std::string::npos);
+}
+
+TEST_CASE("a scenario that cannot be read is reported under emulator.scenario", "[acquisition][config]") {
+  const auto c = load("emulator:\n  scenario: /nonexistent/scenario.yaml\n");
+  REQUIRE_FALSE(c.ok());
+  CHECK(c.errors.front().find("'emulator.scenario'") != std::string::npos);
+  CHECK(c.errors.front().find("/nonexistent/scenario.yaml") != std::string::npos);
+}
+
+TEST_CASE("the shipped example configuration is valid and its scenario path resolves",
+          "[acquisition][config]") {
+  const auto c = load_config_file(source_dir() + "/deploy/config/acquisition.yaml");
+  INFO((c.errors.empty() ? std::string() : c.errors.front()));
+  REQUIRE(c.ok());
+  CHECK(c.config.emulator.scenario.name == "clean");
+}

@@ -1,0 +1,58 @@
+#include <catch2/catch.hpp>
+
+#include <opencv2/core.hpp>
+
+#include "flatsight/acquisition/frame_mapping.hpp"
+
+using flatsight::acquisition::mat_to_frame;
+namespace idl = flatsight::idl;
+
+TEST_CASE("an 8-bit image becomes a packed MONO8 frame with every pixel in place", "[acquisition]") {
+  cv::Mat big(20, 40, CV_8UC1);
+  cv::randu(big, 0, 256);
+  const cv::Mat roi = big(cv::Rect(3, 2, 17, 11));  // not continuous: rows are 40 bytes apart
+  REQUIRE_FALSE(roi.isContinuous());
+  idl::Frame frame;
+  std::string error;
+  REQUIRE(mat_to_frame(roi, 8, frame, &error));
+  CHECK(frame.width() == 17);
+  CHECK(frame.height() == 11);
+  CHECK(frame.step() == 17);
+  CHECK(frame.bits_per_pixel() == 8);
+  CHECK(frame.pixel_format() == idl::PixelFormat::MONO8);
+  CHECK(frame.encoding() == idl::FrameEncoding::RAW);
+  REQUIRE(frame.pixels().size() == 17u * 11u);
+  for (int r = 0; r < 11; ++r)
+    for (int c = 0; c < 17; ++c) REQUIRE(frame.pixels()[r * 17 + c] == roi.at<std::uint8_t>(r, c));
+}
+
+TEST_CASE("a 12-bit image becomes a little-endian MONO16 frame", "[acquisition]") {
+  cv::Mat image(4, 5, CV_16UC1);
+  cv::randu(image, 0, 4096);
+  image.at<std::uint16_t>(1, 2) = 0x0ABC;
+  idl::Frame frame;
+  std::string error;
+  REQUIRE(mat_to_frame(image, 12, frame, &error));
+  CHECK(frame.pixel_format() == idl::PixelFormat::MONO16);
+  CHECK(frame.bits_per_pixel() == 12);
+  CHECK(frame.step() == 10);
+  const std::size_t at = 1 * 10 + 2 * 2;
+  CHECK(frame.pixels()[at] == 0xBC);
+  CHECK(frame.pixels()[at + 1] == 0x0A);
+}
+
+TEST_CASE("a colour image is mapped to grey and an unsupported one is refused with a reason",
+          "[acquisition]") {
+  cv::Mat colour(3, 3, CV_8UC3, cv::Scalar(10, 20, 30));
+  idl::Frame frame;
+  std::string error;
+  REQUIRE(mat_to_frame(colour, 8, frame, &error));
+  CHECK(frame.pixel_format() == idl::PixelFormat::MONO8);
+  CHECK(frame.pixels().size() == 9u);
+  cv::Mat floats(3, 3, CV_32FC1, cv::Scalar(0.5));
+  CHECK_FALSE(mat_to_frame(floats, 8, frame, &error));
+  CHECK(error.find("unsupported") != std::string::npos);
+  cv::Mat sixteen(3, 3, CV_16UC1, cv::Scalar(1));
+  CHECK_FALSE(mat_to_frame(sixteen, 9, frame, &error));
+  CHECK(error.find("10, 12 or 16") != std::string::npos);
+}

@@ -5,6 +5,7 @@
 #include <numbers>
 #include <numeric>
 
+#include <Eigen/QR>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgproc.hpp>
@@ -49,8 +50,10 @@ struct Blob {
   cv::Point2d centroid;
 };
 
-/// Darkness-weighted centroid of the blob in `box` (grown by `grow` px): weights B - I with the
-/// local white level B from the window's border. Unclipped weights keep zero-mean noise unbiased.
+/// Darkness-weighted centroid of the blob in `box` (grown by `grow` px). The white level around
+/// the blob is fitted as a plane B(x, y) to the window's border (light varies across a sheet), and
+/// each pixel weighs its fraction of darkness 1 - I / B, so that neither a light gradient nor its
+/// level shifts the centroid. Unclipped weights keep zero-mean noise unbiased.
 bool dark_centroid(const cv::Mat& grey64, cv::Rect box, int grow, cv::Point2d& out) {
   box.x -= grow;
   box.y -= grow;
@@ -58,21 +61,33 @@ bool dark_centroid(const cv::Mat& grey64, cv::Rect box, int grow, cv::Point2d& o
   box.height += 2 * grow;
   if ((box & cv::Rect(0, 0, grey64.cols, grey64.rows)) != box) return false;
   const cv::Mat win = grey64(box);
-  std::vector<double> border;
+  std::vector<Eigen::Vector3d> rows;
+  std::vector<double> values;
+  auto add = [&](int r, int c) {
+    rows.emplace_back(1.0, c - win.cols / 2.0, r - win.rows / 2.0);
+    values.push_back(win.at<double>(r, c));
+  };
   for (int c = 0; c < win.cols; ++c) {
-    border.push_back(win.at<double>(0, c));
-    border.push_back(win.at<double>(win.rows - 1, c));
+    add(0, c);
+    add(win.rows - 1, c);
   }
   for (int r = 1; r + 1 < win.rows; ++r) {
-    border.push_back(win.at<double>(r, 0));
-    border.push_back(win.at<double>(r, win.cols - 1));
+    add(r, 0);
+    add(r, win.cols - 1);
   }
-  std::nth_element(border.begin(), border.begin() + border.size() / 2, border.end());
-  const double white = border[border.size() / 2];
+  Eigen::MatrixXd A(rows.size(), 3);
+  Eigen::VectorXd y(rows.size());
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    A.row(static_cast<Eigen::Index>(i)) = rows[i].transpose();
+    y(static_cast<Eigen::Index>(i)) = values[i];
+  }
+  const Eigen::Vector3d plane = A.colPivHouseholderQr().solve(y);
   double sw = 0.0, sx = 0.0, sy = 0.0;
   for (int r = 0; r < win.rows; ++r)
     for (int c = 0; c < win.cols; ++c) {
-      const double w = white - win.at<double>(r, c);
+      const double white = plane(0) + plane(1) * (c - win.cols / 2.0) + plane(2) * (r - win.rows / 2.0);
+      if (!(white > 0.0)) return false;
+      const double w = 1.0 - win.at<double>(r, c) / white;
       sw += w;
       sx += w * (box.x + c);
       sy += w * (box.y + r);

@@ -1,6 +1,7 @@
 #include "flatsight/geometry/laser_plane_calibration.hpp"
 
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <cstdlib>
 
 #include <opencv2/imgcodecs.hpp>
@@ -167,6 +168,48 @@ TEST_CASE("laser-plane calibration from a chessboard in the laser plane", "[geom
   CHECK(r.residuals.px.mean <= 0.08);
   CHECK(r.residuals.mm.mean <= 0.12);
   CHECK(mapping_error_mm(r.model) < 0.3);
+}
+
+TEST_CASE("rhombus calibration holds under uneven light, 12-bit noise and stronger blur",
+          "[geometry]") {
+  const sim::RhombusPatternSpec spec;
+  const auto xs = sim::rhombus_sheet_positions(spec, 1000.0, 5);
+  sim::TargetImageOptions opt;
+  opt.bit_depth = 12;
+  opt.noise_std = 0.015;  // 1.5 % of full scale
+  opt.blur_sigma_px = 1.0;
+  std::vector<geometry::PlaneView> views;
+  for (std::size_t k = 0; k < xs.size(); ++k) {
+    opt.seed = 700 + k;
+    cv::Mat img = renderer().render_rhombus_in_laser_plane(spec, xs[k], 15.0, opt).image;
+    // Light falling off from the image centre to 55 % at the sides (lens vignetting, lamp).
+    cv::Mat f;
+    img.convertTo(f, CV_32F);
+    for (int c = 0; c < f.cols; ++c) {
+      const float g = 1.0f - 0.45f * std::pow(std::abs(c - f.cols / 2.0f) / (f.cols / 2.0f), 2.0f);
+      f.col(c) *= g;
+    }
+    f.convertTo(img, CV_16U);
+    views.push_back(geometry::detect_plane_pattern(img, rhombus_pattern(), "adverse_" + std::to_string(k)));
+    INFO(views.back().reason);
+    CHECK(views.back().found);
+  }
+  geometry::LaserPlaneOptions lo;
+  lo.x_mm = xs;
+  lo.z_mm = 15.0;
+  const auto r = geometry::calibrate_laser_plane(true_camera(), views, rhombus_pattern(), lo);
+  REQUIRE(r.ok);
+  WARN("adverse rhombus images: px mean " << r.residuals.px.mean << " max " << r.residuals.px.max
+                                          << "; mm mean " << r.residuals.mm.mean << " max "
+                                          << r.residuals.mm.max << "; mapping vs truth "
+                                          << mapping_error_mm(r.model) << " mm");
+  CHECK(r.residuals.px.mean <= 0.08);
+  CHECK(r.residuals.px.max <= 0.2);
+  CHECK(r.residuals.mm.mean <= 0.12);
+  CHECK(r.residuals.mm.max <= 0.25);
+  // Residuals cannot show a bias shared by all points; the true mapping does (a centroid taken
+  // against a constant white level was 0.56 mm off here).
+  CHECK(mapping_error_mm(r.model) < 0.1);
 }
 
 TEST_CASE("laser-plane calibration reports bad input", "[geometry]") {

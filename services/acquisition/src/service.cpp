@@ -37,6 +37,11 @@ AcquisitionService::AcquisitionService(const CameraConfig& camera_config, const 
 AcquisitionService::~AcquisitionService() { stop(); }
 
 void AcquisitionService::start() {
+  // The first construction of a generated IDL type registers its type object with Fast DDS'
+  // TypeObjectFactory, which is not safe to do from two threads at once (fastddsgen -typeobject,
+  // Fast DDS 2.9: seen crashing when the two workers made their first Frame and SpeedSample
+  // together). Register both here, on one thread, before the workers start.
+  { const idl::Frame frame; const idl::SpeedSample sample; }
   camera_thread_ = std::thread([this] { camera_loop(); });
   if (speed_) speed_thread_ = std::thread([this] { speed_loop(); });
 }

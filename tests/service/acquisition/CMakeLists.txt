@@ -6,3 +6,5 @@ flatsight_add_test(NAME service_acquisition_config SOURCES config_test.cpp
   LIBS flatsight::acquisition LABELS service)
 flatsight_add_test(NAME service_acquisition_service SOURCES service_test.cpp
   LIBS flatsight::acquisition LABELS service)
+flatsight_add_test(NAME service_acquisition_sources SOURCES sources_test.cpp
+  LIBS flatsight::acquisition opencv_videoio LABELS service)

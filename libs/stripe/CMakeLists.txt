@@ -2,6 +2,7 @@ add_library(flatsight_stripe STATIC
   src/akima.cpp
   src/baselines.cpp
   src/config.cpp
+  src/evaluation.cpp
   src/extractor.cpp
   src/linking.cpp
   src/overlay.cpp

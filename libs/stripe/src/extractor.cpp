@@ -7,6 +7,10 @@
 
 #include <opencv2/core.hpp>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "flatsight/stripe/akima.hpp"
 #include "flatsight/stripe/linking.hpp"
 #include "peak.hpp"
@@ -39,7 +43,9 @@ struct StripeExtractor::Workspace {
 
 namespace {
 
-constexpr std::uint16_t kEmptyTop = std::numeric_limits<std::uint16_t>::max();
+// Rows are compared as signed 16-bit lanes in the SIMD loop: images have at most kMaxRows rows.
+constexpr int kMaxRows = 32000;
+constexpr std::uint16_t kEmptyTop = 32767;
 
 // Least-squares slope of rows over columns of the points [i0, i1] of (c, r).
 double ls_slope(const int* c, const float* r, int i0, int i1) {
@@ -89,7 +95,20 @@ Hermite bridge(const int* c, const float* r, int n, int j) {
   return {static_cast<double>(c[j]), r[j], ml, static_cast<double>(c[j + 1]), r[j + 1], mr};
 }
 
-// Row-major maximum per column over the area: reads each row once, contiguous in memory.
+// Row-major maximum per column over the area: reads each row once, contiguous in memory. The
+// per-pixel test "row inside this column's area and brighter than its maximum so far" is done 16
+// (8-bit) or 8 (16-bit) columns at a time with SSE2; the scalar loop does the tail.
+template <typename T, typename M>
+void area_argmax_scalar(const T* p, int c0, int c1, std::uint16_t rr, const std::uint16_t* top,
+                        const std::uint16_t* bottom, M* maxv, std::uint16_t* arg) {
+  for (int c = c0; c <= c1; ++c) {
+    const M v = static_cast<M>(p[c]);
+    const bool upd = (v > maxv[c]) & (rr >= top[c]) & (rr <= bottom[c]);
+    maxv[c] = upd ? v : maxv[c];
+    arg[c] = upd ? rr : arg[c];
+  }
+}
+
 template <typename T, typename M>
 void area_argmax(const cv::Mat& img, int c0, int c1, int r0, int r1, const std::uint16_t* top,
                  const std::uint16_t* bottom, M* maxv, std::uint16_t* arg) {
@@ -100,12 +119,44 @@ void area_argmax(const cv::Mat& img, int c0, int c1, int r0, int r1, const std::
   for (int r = r0; r <= r1; ++r) {
     const T* p = img.ptr<T>(r);
     const auto rr = static_cast<std::uint16_t>(r);
-    for (int c = c0; c <= c1; ++c) {
-      const M v = static_cast<M>(p[c]);
-      const bool upd = (v > maxv[c]) & (rr >= top[c]) & (rr <= bottom[c]);
-      maxv[c] = upd ? v : maxv[c];
-      arg[c] = upd ? rr : arg[c];
+    int c = c0;
+#if defined(__SSE2__)
+    const __m128i vr = _mm_set1_epi16(static_cast<short>(r));
+    const __m128i ones = _mm_set1_epi8(-1);
+    auto outside = [&](int k) {
+      const __m128i t = _mm_loadu_si128(reinterpret_cast<const __m128i*>(top + k));
+      const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(bottom + k));
+      return _mm_or_si128(_mm_cmpgt_epi16(t, vr), _mm_cmpgt_epi16(vr, b));
+    };
+    auto blend = [](__m128i mask, __m128i a, __m128i b) {  // mask ? a : b
+      return _mm_or_si128(_mm_and_si128(mask, a), _mm_andnot_si128(mask, b));
+    };
+    if constexpr (sizeof(T) == 1) {
+      for (; c + 16 <= c1 + 1; c += 16) {
+        const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + c));
+        const __m128i m = _mm_loadu_si128(reinterpret_cast<const __m128i*>(maxv + c));
+        const __m128i out8 = _mm_packs_epi16(outside(c), outside(c + 8));
+        const __m128i not_greater = _mm_cmpeq_epi8(_mm_max_epu8(v, m), m);
+        const __m128i upd = _mm_xor_si128(_mm_or_si128(not_greater, out8), ones);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(maxv + c), blend(upd, v, m));
+        __m128i* a = reinterpret_cast<__m128i*>(arg + c);
+        _mm_storeu_si128(a, blend(_mm_unpacklo_epi8(upd, upd), vr, _mm_loadu_si128(a)));
+        _mm_storeu_si128(a + 1, blend(_mm_unpackhi_epi8(upd, upd), vr, _mm_loadu_si128(a + 1)));
+      }
+    } else {
+      const __m128i bias = _mm_set1_epi16(static_cast<short>(0x8000));
+      for (; c + 8 <= c1 + 1; c += 8) {
+        const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + c));
+        const __m128i m = _mm_loadu_si128(reinterpret_cast<const __m128i*>(maxv + c));
+        const __m128i greater = _mm_cmpgt_epi16(_mm_xor_si128(v, bias), _mm_xor_si128(m, bias));
+        const __m128i upd = _mm_andnot_si128(outside(c), greater);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(maxv + c), blend(upd, v, m));
+        __m128i* a = reinterpret_cast<__m128i*>(arg + c);
+        _mm_storeu_si128(a, blend(upd, vr, _mm_loadu_si128(a)));
+      }
     }
+#endif
+    area_argmax_scalar<T, M>(p, c, c1, rr, top, bottom, maxv, arg);
   }
 }
 
@@ -162,68 +213,109 @@ class Run {
  private:
   // ---- Step 3: local search along the roll path from both sides -----------------------------
   void local_search() {
-    const RollPath& rp = *p_.roll_path;
-    auto& d = res_.diagnostics;
-    // From the left.
-    int last = -1;
-    double offset = 0.0;
-    int misses = 0;
-    for (int c = 0; c < w_; ++c) {
-      if (!local_step(rp, c, last, offset, misses, +1)) break;
-    }
-    res_.roll_left_end = last;
-    // From the right, never crossing the left search.
-    last = -1;
-    offset = 0.0;
-    misses = 0;
-    for (int c = w_ - 1; c > res_.roll_left_end; --c) {
-      if (!local_step(rp, c, last, offset, misses, -1)) break;
-    }
-    res_.roll_right_begin = last >= 0 ? last : w_;
+    res_.roll_left_end = search_side(0, w_, +1);
+    const int stop = res_.roll_left_end;  // never cross the left search
+    const int right = search_side(w_ - 1, stop, -1);
+    res_.roll_right_begin = right >= 0 ? right : w_;
     if (res_.roll_left_end == w_ - 1) res_.roll_right_begin = w_;
-    (void)d;
   }
 
-  // One column of the local search; returns false when the search ends.
-  bool local_step(const RollPath& rp, int c, int& last, double& offset, int& misses, int dir) {
+  // Walks from column `start` towards `stop` (exclusive) in direction `dir`; returns the last
+  // confirmed roll-path column (-1 if none). After a gap longer than kShortGap, new roll-path peaks
+  // are tentative until kConfirm of them in a row: a wavy strip surface that crosses the roll-path
+  // level for a few columns is not taken for the roll path.
+  int search_side(int start, int stop, int dir) {
+    constexpr int kShortGap = 3;
+    constexpr int kConfirm = 16;
+    const RollPath& rp = *p_.roll_path;
     auto& d = res_.diagnostics;
-    const int dist = last < 0 ? 1 : std::abs(c - last);
-    const double half = std::min<double>(p_.roll_search_max_half_px,
-                                         p_.roll_search_half_px + p_.roll_search_growth * (dist - 1));
-    const double expect = rp.row_at(c);
-    const double pred = expect + offset;
-    const int a = static_cast<int>(std::floor(pred - half));
-    const int b = static_cast<int>(std::ceil(pred + half));
-    const int ac = std::max(a, 0), bc = std::min(b, h_ - 1);
-    if (ac <= bc) {
-      res_.local_top[c] = ac;
-      res_.local_bottom[c] = bc;
-    }
-    ++d.columns_searched;
-    const Peak pk = detail::detect_in_column<T>(img_, c, a, b, cfg_, d.pixels_read);
-    const bool on_roll = pk.significant && std::abs(pk.row - expect) <= p_.roll_tolerance_px;
-    if (!on_roll) {
-      return ++misses <= p_.roll_max_gap_columns;
-    }
-    ++d.columns_found;
-    res_.points[c] = {pk.row, PointState::kMeasured, PointRegion::kRollPath};
-    ++d.columns_measured;
-    if (last >= 0 && std::abs(c - last) > 1) {
-      // Bridge a short roll-path gap along the quadratic, offsets interpolated.
-      const double off_last = res_.points[last].row - rp.row_at(last);
-      const double off_now = pk.row - expect;
-      for (int g = last + dir; g != c; g += dir) {
-        const double t = static_cast<double>(g - last) / (c - last);
-        const double row = rp.row_at(g) + off_last + t * (off_now - off_last);
-        res_.points[g] = {static_cast<float>(row), PointState::kFilled, PointRegion::kRollPath};
-        ++d.columns_filled;
+    int last_conf = -1, last_hit = -1, pending_from = -1, run = 0;
+    double offset = 0.0;
+    auto drop_pending = [&](int upto) {
+      for (int g = pending_from; g != upto; g += dir) {
+        if (res_.points[g].state == PointState::kMeasured) --d.columns_measured;
+        res_.points[g] = StripePoint{};
       }
-      ++d.gaps_filled;
+      pending_from = -1;
+      run = 0;
+    };
+    for (int c = start; c != stop && c >= 0 && c < w_; c += dir) {
+      const int since = last_conf >= 0 ? std::abs(c - last_conf) : std::abs(c - start) + 1;
+      if (since > p_.roll_max_gap_columns + 1) break;
+      const int dist = last_hit < 0 ? 1 : std::abs(c - last_hit);
+      const double half = std::min<double>(p_.roll_search_max_half_px,
+                                           p_.roll_search_half_px + p_.roll_search_growth * (dist - 1));
+      const double expect = rp.row_at(c);
+      const double pred = expect + offset;
+      const int a = static_cast<int>(std::floor(pred - half));
+      const int b = static_cast<int>(std::ceil(pred + half));
+      const int ac = std::max(a, 0), bc = std::min(b, h_ - 1);
+      if (ac <= bc) {
+        res_.local_top[c] = ac;
+        res_.local_bottom[c] = bc;
+      }
+      ++d.columns_searched;
+      const Peak pk = detail::detect_in_column<T>(img_, c, a, b, cfg_, d.pixels_read);
+      const bool on_roll = pk.significant && std::abs(pk.row - expect) <= p_.roll_tolerance_px;
+      if (!on_roll) {
+        if (pending_from >= 0) drop_pending(c);
+        continue;
+      }
+      ++d.columns_found;
+      if (pending_from < 0 && (last_hit < 0 || std::abs(c - last_hit) - 1 > kShortGap)) {
+        pending_from = c;
+        run = 0;
+      }
+      res_.points[c] = {pk.row, PointState::kMeasured, PointRegion::kRollPath};
+      ++d.columns_measured;
+      offset = last_hit < 0 ? pk.row - expect : 0.5 * offset + 0.5 * (pk.row - expect);
+      last_hit = c;
+      ++run;
+      if (pending_from >= 0 && run < kConfirm) continue;
+      const int from = pending_from >= 0 ? pending_from : c;
+      pending_from = -1;
+      // Bridge the gap between the last confirmed column and this run along the quadratic.
+      if (last_conf >= 0 && std::abs(from - last_conf) > 1) bridge_roll(rp, last_conf, from, dir);
+      // Short gaps inside the run (<= kShortGap) are bridged as well.
+      for (int g = from; g != c; g += dir) {
+        if (res_.points[g].state == PointState::kNone) {
+          int nxt = g;
+          while (res_.points[nxt].state == PointState::kNone) nxt += dir;
+          bridge_roll(rp, g - dir, nxt, dir);
+          g = nxt - dir;
+        }
+      }
+      last_conf = c;
     }
-    offset = 0.5 * offset + 0.5 * (pk.row - expect);
-    last = c;
-    misses = 0;
-    return true;
+    if (pending_from >= 0) drop_pending(last_hit + dir);
+    return last_conf;
+  }
+
+  // Fills the roll-path columns strictly between `from` and `to` (both measured) along the
+  // quadratic, with the offsets from it interpolated.
+  void bridge_roll(const RollPath& rp, int from, int to, int dir) {
+    auto& d = res_.diagnostics;
+    const double off0 = res_.points[from].row - rp.row_at(from);
+    const double off1 = res_.points[to].row - rp.row_at(to);
+    bool filled = false;
+    const double band = p_.roll_tolerance_px + 1.0;
+    for (int g = from + dir; g != to; g += dir) {
+      const double t = static_cast<double>(g - from) / (to - from);
+      const double row = rp.row_at(g) + off0 + t * (off1 - off0);
+      // A stripe slightly off the roll path (a strip lying at roll level) is measured, not
+      // replaced by the quadratic.
+      const Peak pk = detail::detect_in_column<T>(img_, g, static_cast<int>(std::floor(row - band)),
+                                                  static_cast<int>(std::ceil(row + band)), cfg_, d.pixels_read);
+      if (pk.significant && std::abs(pk.row - row) <= band) {
+        res_.points[g] = {pk.row, PointState::kMeasured, PointRegion::kRollPath};
+        ++d.columns_measured;
+        continue;
+      }
+      res_.points[g] = {static_cast<float>(row), PointState::kFilled, PointRegion::kRollPath};
+      ++d.columns_filled;
+      filled = true;
+    }
+    if (filled) ++d.gaps_filled;
   }
 
   // ---- Step 4: the global search area -------------------------------------------------------
@@ -527,10 +619,10 @@ void StripeExtractor::extract(const cv::Mat& image, ExtractionResult& result) no
       result.message = "expected a non-empty CV_8UC1 or CV_16UC1 image";
       return;
     }
-    if (image.rows > 65535) {
+    if (image.rows > kMaxRows) {
       reset_result(result, 0, 0);
       result.status = ExtractionStatus::kBadImage;
-      result.message = "image has more than 65535 rows";
+      result.message = "image has more than 32000 rows";
       return;
     }
     reset_result(result, image.cols, image.rows);

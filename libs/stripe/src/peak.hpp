@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <type_traits>
 
 #include <opencv2/core/mat.hpp>
 
@@ -48,7 +49,7 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
   const int rows = img.rows;
   const std::size_t step = img.step1();
   const T* base = img.ptr<T>(0) + col;
-  auto px = [&](int r) { return static_cast<double>(base[static_cast<std::size_t>(r) * step]); };
+  auto px = [&](int r) { return base[static_cast<std::size_t>(r) * step]; };
   // A saturated (flat) top: centre on the middle of the plateau, not its first row.
   {
     int end = arg;
@@ -56,76 +57,79 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
     arg = (arg + end) / 2;
   }
 
-  // Background: the two sides of the maximum, outside the centre-of-mass window.
-  double sum_a = 0.0, sum_b = 0.0, sq = 0.0;
+  // Background: the two sides of the maximum, outside the centre-of-mass window (integer sums).
+  using Acc = std::conditional_t<sizeof(T) == 1, std::uint32_t, std::uint64_t>;
+  Acc sum_a = 0, sum_b = 0, sq = 0;
   int n_a = 0, n_b = 0;
   const int a0 = std::max(0, arg - cfg.outer), a1 = arg - cfg.half_window - 1;
   for (int r = a0; r <= a1; ++r) {
-    const double v = px(r);
+    const Acc v = px(r);
     sum_a += v;
     sq += v * v;
-    ++n_a;
   }
+  n_a = std::max(0, a1 - a0 + 1);
   const int b0 = arg + cfg.half_window + 1, b1 = std::min(rows - 1, arg + cfg.outer);
   for (int r = b0; r <= b1; ++r) {
-    const double v = px(r);
+    const Acc v = px(r);
     sum_b += v;
     sq += v * v;
-    ++n_b;
   }
+  n_b = std::max(0, b1 - b0 + 1);
   pixels_read += n_a + n_b;
   const int n = n_a + n_b;
   if (n == 0) return out;
-  const double bg = (sum_a + sum_b) / n;
-  const double var = std::max(0.0, sq / n - bg * bg);
+  const double bg = static_cast<double>(sum_a + sum_b) / n;
   const double contrast = peak_value - bg;
   out.contrast = static_cast<float>(contrast);
   if (contrast < cfg.min_contrast || contrast <= 0.0) return out;
-  if (cfg.k_sigma > 0.0 && contrast < cfg.k_sigma * std::sqrt(var)) return out;
+  if (cfg.k_sigma > 0.0) {
+    const double var = std::max(0.0, static_cast<double>(sq) / n - bg * bg);
+    if (contrast * contrast < cfg.k_sigma * cfg.k_sigma * var) return out;
+  }
   if (cfg.side_fraction > 0.0) {
     const double need = cfg.side_fraction * cfg.min_contrast;
-    if (n_a > 0 && peak_value - sum_a / n_a < need) return out;
-    if (n_b > 0 && peak_value - sum_b / n_b < need) return out;
+    if (n_a > 0 && peak_value - static_cast<double>(sum_a) / n_a < need) return out;
+    if (n_b > 0 && peak_value - static_cast<double>(sum_b) / n_b < need) return out;
   }
 
   // Centre of mass of (I - background)+ in the window, then re-centred windows of the same
-  // length 2w+1 with fractional end pixels.
+  // length 2w+1 with fractional end pixels. The rows that any window can touch are read once.
   const int w = cfg.half_window;
-  double num = 0.0, den = 0.0;
-  for (int r = std::max(0, arg - w); r <= std::min(rows - 1, arg + w); ++r) {
-    const double v = px(r) - bg;
-    if (v > 0.0) {
-      num += v * r;
-      den += v;
-    }
+  constexpr int kMaxSpan = 2 * 32 + 7;
+  const int lo_row = arg - w - 3;  // a refined window stays within w + 1 of arg (see below)
+  const int span = 2 * w + 7;
+  // Prefix sums of the clipped, background-subtracted values and of value * index, so that any
+  // window (integer or fractional) costs O(1): s0[k] = sum of v[0..k-1].
+  double v[kMaxSpan], s0[kMaxSpan + 1], s1[kMaxSpan + 1];
+  s0[0] = s1[0] = 0.0;
+  const bool inside = lo_row >= 0 && lo_row + span <= rows;
+  for (int k = 0; k < span; ++k) {
+    const int r = lo_row + k;
+    const double x = (inside || (r >= 0 && r < rows)) ? static_cast<double>(px(r)) - bg : 0.0;
+    v[k] = x > 0.0 ? x : 0.0;
+    s0[k + 1] = s0[k] + v[k];
+    s1[k + 1] = s1[k] + v[k] * k;
   }
   pixels_read += 2 * w + 1;
+  double den = s0[2 * w + 4] - s0[3];
   if (den <= 0.0) return out;
-  double y = num / den;
+  double y = (s1[2 * w + 4] - s1[3]) / den;  // in window coordinates (row = lo_row + y)
   for (int it = 0; it < cfg.refine_iterations; ++it) {
+    if (y < w + 1.0 || y > span - w - 2.0) break;  // would leave the rows read
     const double lo = y - w - 0.5, hi = y + w + 0.5;
-    const int r0 = std::max(0, static_cast<int>(std::floor(lo + 0.5)));
-    const int r1 = std::min(rows - 1, static_cast<int>(std::ceil(hi - 0.5)));
-    num = den = 0.0;
-    for (int r = r0; r <= r1; ++r) {
-      const double f = std::min(r + 0.5, hi) - std::max(r - 0.5, lo);
-      if (f <= 0.0) continue;
-      const double v = px(r) - bg;
-      if (v > 0.0) {
-        num += f * v * r;
-        den += f * v;
-      }
-    }
+    const int k0 = static_cast<int>(lo + 0.5), k1 = static_cast<int>(hi + 0.5);  // lo > 0
+    const double f0 = (k0 + 0.5) - lo, f1 = hi - (k1 - 0.5);
+    const double num = f0 * v[k0] * k0 + f1 * v[k1] * k1 + (s1[k1] - s1[k0 + 1]);
+    den = f0 * v[k0] + f1 * v[k1] + (s0[k1] - s0[k0 + 1]);
     if (den <= 0.0) break;
     const double y_new = num / den;
-    if (std::abs(y_new - y) < 1e-3) {
-      y = y_new;
-      break;
-    }
+    const bool done = std::abs(y_new - y) < 1e-3;
     y = y_new;
+    if (done) break;
   }
-  if (std::abs(y - arg) > w) return out;  // centre of mass pulled away: not a clean peak
-  out.row = static_cast<float>(y);
+  const double row = lo_row + y;
+  if (std::abs(row - arg) > w) return out;  // centre of mass pulled away: not a clean peak
+  out.row = static_cast<float>(row);
   out.significant = true;
   return out;
 }

@@ -185,6 +185,7 @@ TEST_CASE("with no strip only the roll-path stripe is reported", "[stripe][extra
 TEST_CASE("the laser focus narrows the global search area", "[stripe][extractor]") {
   const Scene s = strip_scene(330, 1010, 70.0);
   ExtractionParams p = method_params();
+  p.strip_max_height_px = 320;
   const ExtractionResult wide = extract_stripe(to_image(s.f), p);
   p.laser_focus_px = ImagePoint{670.0, -5000.0};
   const ExtractionResult narrow = extract_stripe(to_image(s.f), p);

@@ -44,7 +44,7 @@ struct ExtractionParams {
   /// excluding the area of the maximum"). Must exceed peak_half_window_px.
   int background_outer_px = 12;
   /// A peak is significant only if peak - background >= min_contrast * white_level ...
-  double min_contrast = 0.05;
+  double min_contrast = 0.08;
   /// ... and peak - background >= min_contrast_sigma * (standard deviation of the background
   /// pixels). Columns failing either test are gaps. 0 disables the noise test.
   double min_contrast_sigma = 4.0;
@@ -61,17 +61,21 @@ struct ExtractionParams {
   int roll_search_half_px = 6;
   double roll_search_growth = 0.5;
   int roll_search_max_half_px = 16;
-  /// A peak belongs to the roll path while it is within this distance of the quadratic (px).
-  double roll_tolerance_px = 2.0;
+  /// A peak belongs to the roll path while it is within this distance of the quadratic (px). It
+  /// must be below the image height of the thinnest strip (the default installation: 2 mm is
+  /// about 1.2 px) and above the noise of a roll-path peak (~0.05 px).
+  double roll_tolerance_px = 0.5;
   /// The local search ends after this many consecutive columns without a roll-path peak; the
   /// last roll-path column before them is the strip limit on that side. Shorter roll-path gaps
   /// (laser degradation) are bridged along the quadratic.
-  int roll_max_gap_columns = 12;
+  int roll_max_gap_columns = 32;
 
   // ---- Step 4: global search area ------------------------------------------------------------
   /// Height of the global search area above the roll-path stripe (px): the largest expected
-  /// height of the strip surface (thickness + flutter + waves) in image rows.
-  int strip_max_height_px = 320;
+  /// height of the strip surface (thickness + flutter + waves) in image rows. The default covers
+  /// about 220 mm in the default installation (1.7 mm per row at 45 degrees): waves of 500
+  /// I-units at 1 m wavelength are 45 mm peak to peak.
+  int strip_max_height_px = 128;
   /// Rows below the roll-path stripe included in the global area (px), for very thin strips.
   int strip_below_px = 2;
   /// Columns of the global area start this far inside the strip limits (px).

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <random>
 #include <vector>
 
 #include "flatsight/flatness/integration.hpp"
@@ -457,4 +458,40 @@ TEST_CASE("invalid integration parameters are refused with the field named", "[f
   p.shape.zone_count = 0;
   CHECK_FALSE(p.validate(&error));
   CHECK(error.find("zone_count") != std::string::npos);
+}
+
+TEST_CASE("noise biases the shortest reference upward and leaves the mean reference unbiased", "[flatness]") {
+  // The reason the mean is the default (docs/flatness.md): on a flat strip with height noise, the
+  // shortest of 200 noisy fibres is 2-3 standard deviations short (2.75 for normal samples; the
+  // excess lengths are sums of squares, with a lighter lower tail), so every value of a
+  // "shortest" profile is biased up by that much (here 2.3 SD).
+  Line line;
+  line.params.fibre_count = 200;
+  line.length_m = 2.005;
+  line.fps = 50.0;
+  std::mt19937 rng(42);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  std::vector<double> table(200 * 101);
+  for (auto& v : table) v = noise(rng);
+  line.height = [&](int j, double s) {
+    return table[static_cast<std::size_t>(std::lround(s * 50.0)) * 200 + static_cast<std::size_t>(j)];
+  };
+  line.params.reference = ReferenceFibre::kMean;
+  const auto mean_ref = line.run();
+  line.params.reference = ReferenceFibre::kShortest;
+  const auto shortest_ref = line.run();
+  REQUIRE(mean_ref.size() == 1);
+  REQUIRE(shortest_ref.size() == 1);
+  double m_mean = 0.0, m_short = 0.0, var = 0.0;
+  for (std::size_t j = 0; j < 200; ++j) {
+    m_mean += mean_ref[0].iunits[j] / 200.0;
+    m_short += shortest_ref[0].iunits[j] / 200.0;
+  }
+  for (std::size_t j = 0; j < 200; ++j) var += std::pow(mean_ref[0].iunits[j] - m_mean, 2) / 199.0;
+  const double sd = std::sqrt(var);
+  INFO("fibre-to-fibre SD " << sd << " I-units, mean of the shortest-reference profile " << m_short);
+  CHECK(std::fabs(m_mean) < 1e-9);
+  // 2..3.5 SD brackets the expected minimum of 200 samples of either distribution.
+  CHECK(m_short > 2.0 * sd);
+  CHECK(m_short < 3.5 * sd);
 }

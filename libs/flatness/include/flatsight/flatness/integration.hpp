@@ -59,8 +59,10 @@ struct IntegrationParams {
   /// The reference fibre of eq. (1). Default the mean (see docs/flatness.md: zero-mean profiles as
   /// a shapemeter roll gives, and the least noisy reference; "shortest" is biased by noise).
   ReferenceFibre reference = ReferenceFibre::kMean;
-  /// Longest stretch along the strip bridged by interpolation, m (fibre gaps, frame gaps). > 0.
-  double max_gap_m = 0.10;
+  /// Longest stretch along the strip bridged by interpolation, m (fibre gaps, frame gaps). Must
+  /// exceed the frame spacing v / fps (8.3 cm at 200 m/min and 40 fps); 0.15 m allows 360 m/min
+  /// at 40 fps while a gap is still short against the shortest waves (0.5 m). > 0.
+  double max_gap_m = 0.15;
   /// Lowest integrated fraction of the interval for a usable profile. [0, 1].
   double min_coverage = 0.9;
   /// Lowest fraction of valid fibres for a usable profile. [0, 1].

@@ -16,6 +16,7 @@
 #include <Eigen/Core>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include <opencv2/core/types.hpp>
 
@@ -68,8 +69,9 @@ struct LaserPlane {
   bool validate(std::string* error) const;
   /// The world point of laser-plane coordinates (x_mm, z_mm), millimetres.
   Eigen::Vector3d to_world(LaserPoint p) const;
-  /// Unit normal (0, cos a, -sin a) and offset d with normal . p = d for points p of the plane.
+  /// Unit normal (0, cos a, -sin a); points p of the plane satisfy normal() . p = offset_mm().
   Eigen::Vector3d normal() const;
+  /// The plane's offset d (mm) in normal() . p = d.
   double offset_mm() const;
 };
 
@@ -86,6 +88,7 @@ class CameraModel {
   /// A model from its parts. Call validate() before use on parameters from outside.
   CameraModel(cv::Size image_size, Intrinsics intrinsics, Distortion distortion, Pose world_to_camera,
               LaserPlane laser_plane);
+  /// An empty model (zero image size); validate() fails on it.
   CameraModel() = default;
 
   /// True if the model is usable: positive image size and focal lengths, finite values,
@@ -95,10 +98,13 @@ class CameraModel {
 
   /// Image size in pixels (width = columns, height = rows).
   cv::Size image_size() const { return image_size_; }
+  /// Pinhole intrinsics, pixels.
   const Intrinsics& intrinsics() const { return intrinsics_; }
+  /// Lens distortion coefficients (dimensionless).
   const Distortion& distortion() const { return distortion_; }
   /// World -> camera pose.
   const Pose& world_to_camera() const { return pose_; }
+  /// The laser plane in the world frame.
   const LaserPlane& laser_plane() const { return laser_plane_; }
   /// OpenCV camera matrix [fx 0 cx; 0 fy cy; 0 0 1] (pixels).
   cv::Matx33d camera_matrix() const;

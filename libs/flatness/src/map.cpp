@@ -241,11 +241,11 @@ bool MapRenderParams::validate(std::string* error) const {
 
 namespace {
 
-// 1, 2, 2.5, 5, 7.5 x 10^k at or above v.
+// 1, 1.5, 2, 2.5, 3, 4, 5, 6, 7.5 x 10^k at or above v.
 double nice_ceil(double v) {
   if (!(v > 0.0)) return 1.0;
   const double e = std::pow(10.0, std::floor(std::log10(v)));
-  for (double m : {1.0, 2.0, 2.5, 5.0, 7.5, 10.0})
+  for (double m : {1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 7.5, 10.0})
     if (m * e >= v * (1.0 - 1e-12)) return m * e;
   return 10.0 * e;
 }

@@ -593,7 +593,10 @@ struct StripEmulator::Impl {
     for (int i = 0; i < n; ++i) {
       double v = buf[i];
       if (!(v > 0.05)) continue;
-      if (shot > 0.0) v += std::sqrt(shot * v * max_dn) * (*nz++) * (1.0 / 16.0);
+      if (shot > 0.0) {
+        if (nz >= noise.data() + noise.size()) nz = noise.data();  // wrap: never read past the table
+        v += std::sqrt(shot * v * max_dn) * (*nz++) * (1.0 / 16.0);
+      }
       add(img.ptr<T>(r0 + i) + c, v, max_dn);
     }
   }
@@ -652,7 +655,7 @@ struct StripEmulator::Impl {
     const std::int8_t* nz = noise.data() + static_cast<std::size_t>(rng.next() % noise_extra);
     const double sigma = sc.laser.stripe_sigma_px;
     const auto& hz = adv.haze;
-    tr.laser_factor.resize(W);
+    tr.laser_factor.assign(W, 0.0f);  // no stripe: no light (columns without a solution)
     std::vector<double> amp(W, 0.0);
     std::vector<double> amp_clear(W, 0.0);  // before the haze's attenuation
     std::vector<double> cl(W, 0.0);

@@ -833,7 +833,7 @@ FrameTruth StripEmulator::truth_at(double time_s) const {
   StripeGeometry g;
   impl_->solve_stripe(st, g);
   impl_->fill_truth(time_s, st, g, tr);
-  tr.laser_factor.assign(impl_->W, 1.0f);
+  tr.laser_factor.assign(impl_->W, 0.0f);
   for (int c = 0; c < impl_->W; ++c) {
     if (!std::isfinite(g.x[c])) continue;
     double f = impl_->sc.adverse.laser_degradation.enabled ? impl_->degradation_at(g.x[c]) : 1.0;

@@ -9,3 +9,9 @@ target_include_directories(flatsight_pipeline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
 target_link_libraries(flatsight_pipeline
   PUBLIC flatsight::stripe flatsight::geometry flatsight::flatness opencv_core)
 flatsight_set_warnings(flatsight_pipeline)
+
+# The chain on the strip emulator, compared with its truth (flatsight chain, accuracy bench, tests).
+add_library(flatsight_pipeline_sim STATIC src/emulated_run.cpp)
+add_library(flatsight::pipeline_sim ALIAS flatsight_pipeline_sim)
+target_link_libraries(flatsight_pipeline_sim PUBLIC flatsight::pipeline flatsight::sim)
+flatsight_set_warnings(flatsight_pipeline_sim)

@@ -15,3 +15,11 @@ add_dependencies(system_dds_types dds_peer flatsight)
 flatsight_add_test(NAME system_acquisition SOURCES acquisition_test.cpp
   LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 300)
 add_dependencies(system_acquisition flatsight-acquisition)
+
+flatsight_add_test(NAME system_extraction_service SOURCES extraction_service_test.cpp
+  LIBS flatsight_test_support flatsight::dds flatsight::sim LABELS system TIMEOUT 600)
+add_dependencies(system_extraction_service flatsight flatsight-extraction)
+
+flatsight_add_test(NAME system_chain_services SOURCES chain_services_test.cpp
+  LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 600)
+add_dependencies(system_chain_services flatsight flatsight-acquisition flatsight-extraction flatsight-integration)

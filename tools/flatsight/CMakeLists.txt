@@ -8,15 +8,17 @@ add_executable(flatsight
   verb_map.cpp
   verb_extract.cpp
   verb_simulate.cpp
-  verb_calibrate.cpp)
+  verb_calibrate.cpp
+  verb_chain.cpp)
 target_include_directories(flatsight PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flatsight PRIVATE
   flatsight::dds
   flatsight::common
   CLI11::CLI11
   flatsight::stripe
-  flatsight::flatness
   flatsight::geometry
+  flatsight::flatness
   flatsight::sim
+  flatsight::pipeline_sim
   opencv_imgcodecs)
 flatsight_set_warnings(flatsight)

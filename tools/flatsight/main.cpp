@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   add_extract_verb(app, exit_code);
   add_simulate_verb(app, exit_code);
   add_calibrate_verb(app, exit_code);
+  add_chain_verb(app, exit_code);
 
   try {
     app.parse(argc, argv);

@@ -11,6 +11,7 @@ void add_topics_verb(CLI::App& app, int& exit_code);
 void add_echo_verb(CLI::App& app, int& exit_code);
 void add_health_verb(CLI::App& app, int& exit_code);
 // (more verbs are declared below by the components that add them)
+void add_chain_verb(CLI::App& app, int& exit_code);
 void add_flatness_verb(CLI::App& app, int& exit_code);
 void add_map_verb(CLI::App& app, int& exit_code);
 void add_extract_verb(CLI::App& app, int& exit_code);

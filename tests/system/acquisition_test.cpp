@@ -14,6 +14,9 @@
 #include <thread>
 #include <vector>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <flatsight/idl/HealthPubSubTypes.h>
@@ -142,6 +145,22 @@ std::int64_t counter(const idl::Health& h, const std::string& name) {
   return -1;
 }
 
+/// True if nothing is bound to UDP 127.0.0.1:3956 (the GigE Vision control port). The fake camera
+/// binds it with SO_REUSEADDR, so a second fake camera (one left running) would share the port
+/// and answer for ours after we kill it: the tests refuse to run then rather than pass or fail
+/// by accident.
+bool gvcp_port_free() {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+  if (fd < 0) return false;
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(3956);
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  const bool free = ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0;
+  ::close(fd);
+  return free;
+}
+
 }  // namespace
 
 TEST_CASE("emulator frames arrive over DDS in another process with rising sequence numbers",
@@ -226,6 +245,7 @@ TEST_CASE("frames from the Aravis fake camera arrive, and a killed camera is rec
     WARN("arv-fake-gv-camera-0.8 not installed (Debian aravis-tools): skipped");
     return;
   }
+  if (!gvcp_port_free()) FAIL("UDP 127.0.0.1:3956 is already taken (another fake camera left running?)");
   const std::string dir = flatsight::testing::temp_dir("acq-aravis");
   const std::string config = write_file(
       dir, "acquisition.yaml",
@@ -257,14 +277,15 @@ TEST_CASE("frames from the Aravis fake camera arrive, and a killed camera is rec
   camera->signal(SIGKILL);
   camera->wait(5);
   auto down = health_where(health, 10, [](const idl::Health& h) { return counter(h, "camera_connected") == 0; });
-  REQUIRE(down);
+  if (!down) FAIL("no health report with camera_connected 0; acquisition stderr: " << acq.err());
   CHECK(down->state() == idl::HealthState::ERROR);
   CHECK(down->message().to_string().find("aravis:127.0.0.1") != std::string::npos);
   while (frames.pop_for(std::chrono::milliseconds(0))) {
   }
+  REQUIRE(gvcp_port_free());
   camera = std::make_unique<Process>(std::vector<std::string>{fake, "-i", "127.0.0.1"});
   const auto again = collect_frames(frames, 10, 20);
-  REQUIRE(again.size() == 10);
+  if (again.size() != 10) FAIL("frames did not resume; acquisition stderr: " << acq.err());
   CHECK(again.front().seq > first.back().seq);  // the service's counter keeps rising
   check_rising(again);
   auto up = health_where(health, 5, [](const idl::Health& h) { return counter(h, "reconnects") > 0; });
@@ -274,6 +295,48 @@ TEST_CASE("frames from the Aravis fake camera arrive, and a killed camera is rec
   stop_cleanly(acq);
   camera->signal(SIGTERM);
   camera->wait(5);
+}
+
+TEST_CASE("the Aravis camera's frame rate is set from the emulated speed", "[acquisition][system][aravis]") {
+  const std::string fake = "/usr/bin/arv-fake-gv-camera-0.8";
+  if (access(fake.c_str(), X_OK) != 0) {
+    WARN("arv-fake-gv-camera-0.8 not installed (Debian aravis-tools): skipped");
+    return;
+  }
+  if (!gvcp_port_free()) FAIL("UDP 127.0.0.1:3956 is already taken (another fake camera left running?)");
+  const std::string dir = flatsight::testing::temp_dir("acq-aravis-rate");
+  const std::string config = write_file(
+      dir, "acquisition.yaml",
+      "emulator:\n  scenario: " + ramp_scenario(dir) + "\ncamera:\n  source: aravis\n  frames_per_m: 20\n"
+      "  aravis:\n    device: 127.0.0.1\nspeed:\n  source: emulator\n");
+  auto p = participant();
+  fsdds::Reader<fsdds::FrameTypeSupport> frames(*p, fsdds::kFramesTopic, 16);
+  Process camera({fake, "-i", "127.0.0.1"});
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  Process acq = start_acquisition(config);
+  REQUIRE(frames.wait_for_writers(1, std::chrono::seconds(20)));
+  std::vector<FrameInfo> got;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (std::chrono::steady_clock::now() < until) {
+    auto more = collect_frames(frames, 1, 1);
+    if (more.empty()) continue;
+    got.push_back(more.front());
+    if (got.back().rate_hz > 49.0 && got.size() > 20) break;
+  }
+  INFO("acquisition stderr: " << acq.err());
+  REQUIRE(got.size() > 20);
+  check_rising(got);
+  std::printf("aravis rate follows speed: first frame %.1f Hz, last %.1f Hz, %zu frames\n",
+              got.front().rate_hz, got.back().rate_hz, got.size());
+  CHECK(got.back().rate_hz == Approx(50.0).epsilon(0.03));  // read back from the camera
+  CHECK(got.front().rate_hz < 0.7 * got.back().rate_hz);
+  const auto& a = got[got.size() - 6];
+  const auto& b = got.back();
+  const double interval_s = 1e-9 * static_cast<double>(b.stamp_ns - a.stamp_ns) / static_cast<double>(b.seq - a.seq);
+  CHECK(interval_s == Approx(1.0 / 50.0).epsilon(0.2));  // the fake camera runs at the rate set
+  stop_cleanly(acq);
+  camera.signal(SIGTERM);
+  camera.wait(5);
 }
 
 TEST_CASE("the speed comes from a Modbus TCP peer and turns invalid when the peer stops",

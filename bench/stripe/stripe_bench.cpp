@@ -4,13 +4,13 @@
 // Each benchmark "extract/<scenario>/<method>" runs over the scenario's frame set and reports
 // counters: rms_px (inliers, |error| <= 3 px), over_1px_pct, false_points (reported where there is
 // no stripe or > 3 px off), missing_pct (visible columns not reported), frames; the method also
-// reports memcpy_us (one memcpy of the same frame, measured in the same benchmark) and
-// x_memcpy (time per frame / memcpy time). FLATSIGHT_BENCH_FRAMES sets the frames per scenario
+// reports cpu_us (thread CPU time per frame), memcpy_us (CPU time of one memcpy of the same
+// frame, measured in the same benchmark) and x_memcpy (their ratio). FLATSIGHT_BENCH_FRAMES sets the frames per scenario
 // (default 24). JSON: --benchmark_format=json or --benchmark_out=FILE.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -122,21 +122,25 @@ void report_accuracy(benchmark::State& state, const AccuracyStats& a, std::size_
   state.counters["frames"] = static_cast<double>(frames);
 }
 
+// CPU time of this thread (us): the machines are shared, so ratios use CPU time on both sides.
+double thread_cpu_us() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) * 1e6 + static_cast<double>(t.tv_nsec) * 1e-3;
+}
+
+// Mean CPU time of one memcpy of the frame (us), over 250 copies.
 double memcpy_us(const cv::Mat& frame) {
   const std::size_t bytes = frame.total() * frame.elemSize();
   std::vector<unsigned char> dst(bytes);
-  double best = 1e30;
-  for (int batch = 0; batch < 5; ++batch) {
-    const auto t0 = std::chrono::steady_clock::now();
-    for (int i = 0; i < 50; ++i) {
-      std::memcpy(dst.data(), frame.data, bytes);
-      benchmark::DoNotOptimize(dst.data());
-      benchmark::ClobberMemory();
-    }
-    const auto t1 = std::chrono::steady_clock::now();
-    best = std::min(best, std::chrono::duration<double, std::micro>(t1 - t0).count() / 50);
+  std::memcpy(dst.data(), frame.data, bytes);  // fault the pages in first
+  const double t0 = thread_cpu_us();
+  for (int i = 0; i < 250; ++i) {
+    std::memcpy(dst.data(), frame.data, bytes);
+    benchmark::DoNotOptimize(dst.data());
+    benchmark::ClobberMemory();
   }
-  return best;
+  return (thread_cpu_us() - t0) / 250;
 }
 
 void bench_extract(benchmark::State& state, const std::string& scenario, Method m) {
@@ -174,16 +178,16 @@ void bench_extract(benchmark::State& state, const std::string& scenario, Method 
   double total_us = 0.0;
   long long n = 0;
   for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
+    const double t0 = thread_cpu_us();
     run(i);
-    const auto t1 = std::chrono::steady_clock::now();
-    total_us += std::chrono::duration<double, std::micro>(t1 - t0).count();
+    total_us += thread_cpu_us() - t0;
     ++n;
     benchmark::DoNotOptimize(r.points.data());
     benchmark::DoNotOptimize(rows.data());
     i = (i + 1) % c.frames.size();
   }
   report_accuracy(state, acc, c.frames.size());
+  state.counters["cpu_us"] = n > 0 ? total_us / n : 0.0;
   state.counters["memcpy_us"] = copy_us;
   state.counters["x_memcpy"] = n > 0 ? (total_us / n) / copy_us : 0.0;
   state.SetItemsProcessed(state.iterations());

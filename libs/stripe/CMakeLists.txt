@@ -15,3 +15,5 @@ target_link_libraries(flatsight_stripe
   PUBLIC opencv_core
   PRIVATE opencv_imgproc yaml-cpp)
 flatsight_set_warnings(flatsight_stripe)
+# The per-column peak evaluation and the area scan are the per-frame hot loops.
+set_source_files_properties(src/extractor.cpp PROPERTIES COMPILE_OPTIONS "-O3")

@@ -47,7 +47,7 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
                    long long& pixels_read) {
   Peak out;
   const int rows = img.rows;
-  const std::size_t step = img.step1();
+  const std::size_t step = img.step[0] / sizeof(T);
   const T* base = img.ptr<T>(0) + col;
   auto px = [&](int r) { return base[static_cast<std::size_t>(r) * step]; };
   // A saturated (flat) top: centre on the middle of the plateau, not its first row.
@@ -141,7 +141,7 @@ Peak detect_in_column(const cv::Mat& img, int col, int r0, int r1, const PeakCon
   r0 = std::max(r0, 0);
   r1 = std::min(r1, img.rows - 1);
   if (r0 > r1) return {};
-  const std::size_t step = img.step1();
+  const std::size_t step = img.step[0] / sizeof(T);
   const T* p = img.ptr<T>(0) + col;
   T best = p[static_cast<std::size_t>(r0) * step];
   int arg = r0;

@@ -6,3 +6,4 @@ flatsight_add_test(NAME unit_stripe_tracker SOURCES tracker_test.cpp LIBS flatsi
 flatsight_add_test(NAME unit_stripe_config SOURCES config_test.cpp LIBS flatsight::stripe)
 flatsight_add_test(NAME unit_stripe_baselines SOURCES baselines_test.cpp LIBS flatsight::stripe)
 flatsight_add_test(NAME unit_stripe_realdata SOURCES realdata_test.cpp LIBS flatsight::stripe opencv_imgcodecs)
+flatsight_add_test(NAME unit_stripe_emulator_accuracy SOURCES emulator_accuracy_test.cpp LIBS flatsight::stripe flatsight::sim)

@@ -56,7 +56,11 @@ TEST_CASE("on the real photo the V-shaped stripe is followed, bridged, broken at
   }
   const cv::Mat img = cv::imread(path, cv::IMREAD_GRAYSCALE);
   REQUIRE(img.cols == 1200);
-  const ExtractionResult r = extract_stripe(img);
+  // This camera's stripe is about 6 px wide (the defaults suit the emulator's 1.2 px sigma): a
+  // centre-of-mass window of 2*4+1 rows, as a site configuration would set it.
+  ExtractionParams params;
+  params.peak_half_window_px = 4;
+  const ExtractionResult r = extract_stripe(img, params);
   REQUIRE(r.status == ExtractionStatus::kOk);
   // The two arms of the V: the board's two planes are flat, so each arm is a straight line in the
   // image up to lens distortion (a few tenths of a pixel over the arm).

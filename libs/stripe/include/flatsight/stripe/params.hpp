@@ -36,7 +36,7 @@ struct ExtractionParams {
   /// 2*h+1 rows; it should cover the stripe profile to about 2.5 sigma. The centre of mass is
   /// refined `refine_iterations` times with a window of the same size centred on the previous
   /// estimate (fractional end pixels), which removes the bias of a window centred on an integer row.
-  int peak_half_window_px = 4;
+  int peak_half_window_px = 3;
   /// Centre-of-mass refinements with a re-centred window (0 = plain centre of mass).
   int refine_iterations = 2;
   /// Background of the column: the mean of the rows at distance (peak_half_window_px,

@@ -88,6 +88,7 @@ struct FrameInfo {
   std::uint32_t width, height;
   std::size_t bytes;
   std::string source;
+  int bits = 0;
 };
 
 std::vector<FrameInfo> collect_frames(fsdds::Reader<fsdds::FrameTypeSupport>& reader, std::size_t count,
@@ -107,6 +108,7 @@ std::vector<FrameInfo> collect_frames(fsdds::Reader<fsdds::FrameTypeSupport>& re
     info.height = f.height();
     info.bytes = f.pixels().size();
     info.source = f.source().to_string();
+    info.bits = f.bits_per_pixel();
     frames.push_back(info);
   }
   return frames;
@@ -308,7 +310,7 @@ TEST_CASE("the Aravis camera's frame rate is set from the emulated speed", "[acq
   const std::string config = write_file(
       dir, "acquisition.yaml",
       "emulator:\n  scenario: " + ramp_scenario(dir) + "\ncamera:\n  source: aravis\n  frames_per_m: 20\n"
-      "  aravis:\n    device: 127.0.0.1\nspeed:\n  source: emulator\n");
+      "  aravis:\n    device: 127.0.0.1\n    pixel_format: Mono16\nspeed:\n  source: emulator\n");
   auto p = participant();
   fsdds::Reader<fsdds::FrameTypeSupport> frames(*p, fsdds::kFramesTopic, 16);
   Process camera({fake, "-i", "127.0.0.1"});
@@ -328,6 +330,8 @@ TEST_CASE("the Aravis camera's frame rate is set from the emulated speed", "[acq
   check_rising(got);
   std::printf("aravis rate follows speed: first frame %.1f Hz, last %.1f Hz, %zu frames\n",
               got.front().rate_hz, got.back().rate_hz, got.size());
+  CHECK(got.back().bits == 16);  // Mono16 set through GenICam, mapped to MONO16
+  CHECK(got.back().bytes == 2u * got.back().width * got.back().height);
   CHECK(got.back().rate_hz == Approx(50.0).epsilon(0.03));  // read back from the camera
   CHECK(got.front().rate_hz < 0.7 * got.back().rate_hz);
   const auto& a = got[got.size() - 6];

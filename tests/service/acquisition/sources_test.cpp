@@ -2,6 +2,7 @@
 // on a file written here, the Modbus source with nobody listening.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -56,6 +57,24 @@ TEST_CASE("the emulator camera renders the frame of each scheduled time, one per
   CHECK(std::memcmp(c.pixels().data(), expected.image.data, c.pixels().size()) == 0);
   // Stamps are on the monotonic clock, within a render of now.
   CHECK(std::abs(flatsight::common::monotonic_ns() - c.stamp_ns()) < 1'000'000'000);
+}
+
+TEST_CASE("a 12-bit emulated camera gives MONO16 frames with 12 significant bits", "[acquisition][sources]") {
+  EmulatorConfig config = emulator_config();
+  config.scenario.camera.bit_depth = 12;
+  auto camera = make_emulator_camera(make_emulator_clock(config), CameraConfig{});
+  std::string error;
+  REQUIRE(camera->open(&error));
+  idl::Frame frame;
+  REQUIRE(camera->grab(frame, std::chrono::seconds(1)).status == GrabStatus::kFrame);
+  CHECK(frame.pixel_format() == idl::PixelFormat::MONO16);
+  CHECK(frame.bits_per_pixel() == 12);
+  CHECK(frame.step() == 2 * frame.width());
+  std::uint16_t largest = 0;
+  for (std::size_t i = 0; i + 1 < frame.pixels().size(); i += 2)
+    largest = std::max<std::uint16_t>(largest, frame.pixels()[i] | (frame.pixels()[i + 1] << 8));
+  CHECK(largest <= 4095);
+  CHECK(largest > 255);  // the stripe uses the 12-bit range, not 8 bits in a 16-bit word
 }
 
 TEST_CASE("the emulator velocimeter reads the scenario's speed on the monotonic clock",

@@ -61,10 +61,10 @@ std::string write_file(const std::string& dir, const std::string& name, const st
   return path;
 }
 
-/// A scenario that accelerates from 0.5 to 2.5 m/s in 4 s (the clean scenario otherwise).
+/// A scenario that accelerates from 0.25 to 2.5 m/s in 4.5 s (the clean scenario otherwise).
 std::string ramp_scenario(const std::string& dir) {
   return write_file(dir, "ramp.yaml",
-                    "name: ramp\nspeed:\n  initial_mps: 0.5\n  max_mps: 2.5\n  accel_mps2: 0.5\n"
+                    "name: ramp\nspeed:\n  initial_mps: 0.25\n  max_mps: 2.5\n  accel_mps2: 0.5\n"
                     "  hold_s: 120\nvelocimeter:\n  noise_mps: 0.0\n  noise_rel: 0.0\n");
 }
 
@@ -208,13 +208,15 @@ TEST_CASE("the frame rate follows the emulated strip speed", "[acquisition][syst
   const std::string dir = flatsight::testing::temp_dir("acq-ramp");
   const std::string config = write_file(dir, "acquisition.yaml",
                                         "emulator:\n  scenario: " + ramp_scenario(dir) +
-                                            "\ncamera:\n  frames_per_m: 20\n  min_rate_hz: 5\n"
+                                            "\ncamera:\n  frames_per_m: 20\n  rate_hz: 5\n  min_rate_hz: 5\n"
                                             "  max_rate_hz: 100\nspeed:\n  poll_hz: 50\n");
   auto p = participant();
   fsdds::Reader<fsdds::FrameTypeSupport> frames(*p, fsdds::kFramesTopic, 16);
   Process acq = start_acquisition(config);
   REQUIRE(frames.wait_for_writers(1, std::chrono::seconds(20)));
-  // Everything up to 4.5 s of scenario time: the speed rises 0.5 -> 2.5 m/s, the rate 10 -> 50 Hz.
+  // Until the rate reaches 50 Hz: the speed rises 0.25 -> 2.5 m/s in 4.5 s, the rate 5 -> 50 Hz.
+  // The reader matches a second or two into the ramp; its first frames are well below 40 Hz
+  // unless discovery took over 3 s.
   std::vector<FrameInfo> got;
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
   while (std::chrono::steady_clock::now() < until) {
@@ -231,7 +233,7 @@ TEST_CASE("the frame rate follows the emulated strip speed", "[acquisition][syst
   std::printf("rate follows speed: first frame %.1f Hz, last %.1f Hz, %zu frames\n", first_rate,
               last_rate, got.size());
   CHECK(last_rate == Approx(50.0).epsilon(0.03));  // 2.5 m/s * 20 /m; 2 % rate tolerance + ripple
-  CHECK(first_rate < 0.7 * last_rate);
+  CHECK(first_rate < 0.8 * last_rate);
   // The frames really come at the rate they carry: the stamp interval before the last frame.
   const auto& a = got[got.size() - 6];
   const auto& b = got.back();
@@ -309,7 +311,7 @@ TEST_CASE("the Aravis camera's frame rate is set from the emulated speed", "[acq
   const std::string dir = flatsight::testing::temp_dir("acq-aravis-rate");
   const std::string config = write_file(
       dir, "acquisition.yaml",
-      "emulator:\n  scenario: " + ramp_scenario(dir) + "\ncamera:\n  source: aravis\n  frames_per_m: 20\n"
+      "emulator:\n  scenario: " + ramp_scenario(dir) + "\ncamera:\n  source: aravis\n  frames_per_m: 20\n  rate_hz: 5\n"
       "  aravis:\n    device: 127.0.0.1\n    pixel_format: Mono16\nspeed:\n  source: emulator\n");
   auto p = participant();
   fsdds::Reader<fsdds::FrameTypeSupport> frames(*p, fsdds::kFramesTopic, 16);
@@ -333,7 +335,7 @@ TEST_CASE("the Aravis camera's frame rate is set from the emulated speed", "[acq
   CHECK(got.back().bits == 16);  // Mono16 set through GenICam, mapped to MONO16
   CHECK(got.back().bytes == 2u * got.back().width * got.back().height);
   CHECK(got.back().rate_hz == Approx(50.0).epsilon(0.03));  // read back from the camera
-  CHECK(got.front().rate_hz < 0.7 * got.back().rate_hz);
+  CHECK(got.front().rate_hz < 0.8 * got.back().rate_hz);
   const auto& a = got[got.size() - 6];
   const auto& b = got.back();
   const double interval_s = 1e-9 * static_cast<double>(b.stamp_ns - a.stamp_ns) / static_cast<double>(b.seq - a.seq);

@@ -87,12 +87,6 @@ int main(int argc, char** argv) {
   const acq::AcquisitionConfig& config = load.config;
 
   std::string error;
-  acq::Sources sources = acq::make_sources(config, &error);
-  if (!sources.camera) {
-    std::fprintf(stderr, "flatsight-acquisition: %s\n", error.c_str());
-    return 2;
-  }
-
   fsdds::ParticipantOptions options;
   options.profiles_file = profiles;
   options.domain = domain;
@@ -106,6 +100,13 @@ int main(int argc, char** argv) {
   int rc = 0;
   try {
     DdsOutputs outputs(*participant);
+    // The sources come after the DDS entities, so that the emulator's scenario time 0 is close
+    // to when frames start flowing rather than before the participant's set-up.
+    acq::Sources sources = acq::make_sources(config, &error);
+    if (!sources.camera) {
+      std::fprintf(stderr, "flatsight-acquisition: %s\n", error.c_str());
+      return 2;
+    }
     fsdds::HealthPublisher health(*participant, "acquisition",
                                   std::chrono::milliseconds(config.health_period_ms));
     const std::string camera_name = sources.camera->name();

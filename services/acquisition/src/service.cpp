@@ -209,6 +209,14 @@ void AcquisitionService::speed_loop() {
       std::lock_guard lock(mutex_);
       ++counters_.speed_samples;
       if (!ok) ++counters_.write_failures;
+      // Transitions only (never per sample): an operator reading the log sees when and why.
+      if (r.valid != speed_valid_ || !speed_seen_) {
+        if (r.valid) {
+          std::fprintf(stderr, "flatsight-acquisition: speed %s answering\n", name.c_str());
+        } else {
+          std::fprintf(stderr, "flatsight-acquisition: speed %s invalid: %s\n", name.c_str(), r.error.c_str());
+        }
+      }
       speed_seen_ = true;
       speed_valid_ = r.valid;
       if (!r.valid) {

@@ -579,6 +579,12 @@ void FlatnessIntegrator::add_speed(std::int64_t stamp_ns, double speed_mps) noex
   last_speed_stamp_ns_ = stamp_ns;
   speeds_.push_back(Speed{stamp_ns, speed_mps});
   if (started_) resolve_pending(false);
+  // Between strips (or with no frames waiting) keep only what a frame could still use: samples
+  // within the hold age and the wait of the newest, and never more than a bounded number.
+  const std::int64_t horizon = stamp_ns - 2 * params_.max_speed_age_ns - params_.speed_wait_ns;
+  while (speeds_.size() > 1 && (speeds_.size() > 100000 ||
+                                (pending_.empty() && speeds_[1].stamp_ns <= horizon)))
+    speeds_.pop_front();
 }
 
 FrameStatus FlatnessIntegrator::add_frame(std::uint64_t seq, std::int64_t stamp_ns,

@@ -495,3 +495,26 @@ TEST_CASE("noise biases the shortest reference upward and leaves the mean refere
   CHECK(m_short > 2.0 * sd);
   CHECK(m_short < 3.5 * sd);
 }
+
+TEST_CASE("speed samples between strips do not pile up", "[flatness]") {
+  IntegrationParams params;
+  params.fibre_count = 2;
+  FlatnessIntegrator integ(params);
+  // An hour of velocimeter readings at 100 Hz with no strip in the mill.
+  for (std::int64_t i = 0; i < 360'000; ++i) integ.add_speed(i * 10'000'000, 1.0);
+  // Only the samples within 2 x hold age + wait of the newest remain (110 here).
+  CHECK(integ.speed_samples_kept() <= static_cast<std::size_t>(2 * params.max_speed_age_ns / 10'000'000 + params.speed_wait_ns / 10'000'000 + 2));
+  // And the next strip still gets its speed from them.
+  integ.begin_strip("S");
+  const std::vector<double> h(2, 0.0);
+  const std::vector<std::uint8_t> ok(2, 1);
+  for (std::int64_t i = 0; i < 300; ++i) {
+    const std::int64_t t = 3'600'000'000'000 + i * 10'000'000;
+    integ.add_speed(t, 1.0);
+    integ.add_frame(static_cast<std::uint64_t>(i), t - 5'000'000, h, ok);
+  }
+  FlatnessProfile p;
+  REQUIRE(integ.pop_profile(p));
+  CHECK(p.quality.usable);
+  CHECK(p.quality.frames_speed_missing == 0);
+}

@@ -148,7 +148,9 @@ class FlatnessIntegrator {
   void begin_strip(std::string strip_id);
 
   /// A speed reading at `stamp_ns` (same clock as the frames). Not finite, negative, above
-  /// `max_speed_mps` or not after the previous sample: rejected and counted.
+  /// `max_speed_mps` or not after the previous sample: rejected and counted. Samples are kept
+  /// back to 2 * `max_speed_age_ns` + `speed_wait_ns` before the newest while no frame waits
+  /// (so frames lagging the speed by more than that lose their bracketing sample).
   void add_speed(std::int64_t stamp_ns, double speed_mps) noexcept;
 
   /// One frame's fibre heights (mm) and validity (!= 0 valid); `fibre_x_mm` may be empty.
@@ -170,6 +172,8 @@ class FlatnessIntegrator {
   std::uint64_t frames_rejected() const { return frames_rejected_total_; }
   std::uint64_t speed_rejected() const { return speed_rejected_total_; }
   std::uint64_t profiles_completed() const { return next_interval_; }
+  /// Speed samples kept for interpolation (bounded: see `add_speed`).
+  std::size_t speed_samples_kept() const { return speeds_.size(); }
   /// Position of the last integrated frame along the strip, m.
   double position_m() const { return records_.empty() ? last_s_m_ : records_.back().s_m; }
 

@@ -175,6 +175,7 @@ TEST_CASE("emulator frames arrive over DDS in another process with rising sequen
   auto p = participant();
   fsdds::Reader<fsdds::FrameTypeSupport> frames(*p, fsdds::kFramesTopic, 16);
   fsdds::Reader<idl::SpeedSamplePubSubType> speed(*p, fsdds::kSpeedTopic, 256);
+  fsdds::Reader<idl::HealthPubSubType> health(*p, fsdds::kHealthTopic, 64);
   Process acq = start_acquisition(config);
   REQUIRE(frames.wait_for_writers(1, std::chrono::seconds(20)));
   const auto got = collect_frames(frames, 50, 20);
@@ -201,6 +202,17 @@ TEST_CASE("emulator frames arrive over DDS in another process with rising sequen
   REQUIRE(s);
   CHECK(s->sample.source().to_string() == "emulator:clean");
   CHECK(std::abs(s->sample.stamp_ns() - flatsight::common::monotonic_ns()) < 5'000'000'000LL);
+  // Health: OK, the measured frame rate, and the service's own timings.
+  auto report = health_where(health, 5, [](const idl::Health& h) {
+    return h.state() == idl::HealthState::OK && counter(h, "frames") > 50;
+  });
+  REQUIRE(report);
+  CHECK(counter(*report, "frames_per_s") >= 22);  // 25 Hz over a ~1 s report period, +-1 frame
+  CHECK(counter(*report, "frames_per_s") <= 28);
+  CHECK(counter(*report, "rate_mhz") == 25000);
+  std::printf("health: frames_per_s %lld, processing p50 %.0f us p99 %.0f us, latency p50 %.0f us p99 %.0f us\n",
+              static_cast<long long>(counter(*report, "frames_per_s")), report->processing_p50_us(),
+              report->processing_p99_us(), report->latency_p50_us(), report->latency_p99_us());
   stop_cleanly(acq);
 }
 

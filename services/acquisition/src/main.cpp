@@ -11,6 +11,7 @@
 #include "flatsight/acquisition/config.hpp"
 #include "flatsight/acquisition/service.hpp"
 #include "flatsight/acquisition/sources.hpp"
+#include "flatsight/common/clock.hpp"
 #include "flatsight/dds/endpoints.hpp"
 #include "flatsight/dds/frame_type.hpp"
 #include "flatsight/dds/health.hpp"
@@ -34,8 +35,29 @@ class DdsOutputs final : public acq::Outputs {
   fsdds::Writer<flatsight::idl::SpeedSamplePubSubType> speed_;
 };
 
-void publish_status(const acq::Status& s, fsdds::HealthPublisher& health) {
+/// Frames per second measured between two health reports.
+class FrameRateMeter {
+ public:
+  std::uint64_t update(std::uint64_t frames) {
+    const std::int64_t now = flatsight::common::monotonic_ns();
+    if (last_ns_ != 0 && now > last_ns_) {
+      fps_ = static_cast<std::uint64_t>(static_cast<double>(frames - last_frames_) * 1e9 /
+                                            static_cast<double>(now - last_ns_) + 0.5);
+    }
+    last_ns_ = now;
+    last_frames_ = frames;
+    return fps_;
+  }
+
+ private:
+  std::int64_t last_ns_ = 0;
+  std::uint64_t last_frames_ = 0;
+  std::uint64_t fps_ = 0;
+};
+
+void publish_status(const acq::Status& s, FrameRateMeter& meter, fsdds::HealthPublisher& health) {
   const auto& c = s.counters;
+  health.set_counter("frames_per_s", meter.update(c.frames));
   health.set_counter("frames", c.frames);
   health.set_counter("grab_errors", c.grab_errors);
   health.set_counter("grab_timeouts", c.grab_timeouts);
@@ -114,7 +136,8 @@ int main(int argc, char** argv) {
     acq::AcquisitionService service(config.camera, config.speed, std::move(sources.camera),
                                     std::move(sources.speed), outputs, &health.processing(),
                                     &health.latency());
-    health.on_report([&service](fsdds::HealthPublisher& h) { publish_status(service.status(), h); });
+    FrameRateMeter meter;
+    health.on_report([&service, &meter](fsdds::HealthPublisher& h) { publish_status(service.status(), meter, h); });
     std::fprintf(stderr, "flatsight-acquisition: domain %d, camera %s, speed %s\n", participant->domain(),
                  camera_name.c_str(), speed_name.c_str());
     service.start();

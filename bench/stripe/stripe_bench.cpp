@@ -4,8 +4,8 @@
 // Each benchmark "extract/<scenario>/<method>" runs over the scenario's frame set and reports
 // counters: rms_px (inliers, |error| <= 3 px), over_1px_pct, false_points (reported where there is
 // no stripe or > 3 px off), missing_pct (visible columns not reported), frames; the method also
-// reports cpu_us (thread CPU time per frame), memcpy_us (CPU time of one memcpy of the same
-// frame, measured in the same benchmark) and x_memcpy (their ratio). FLATSIGHT_BENCH_FRAMES sets the frames per scenario
+// reports cpu_us (thread CPU time per frame), memcpy_us (CPU time of one memcpy of a frame of the
+// same set, in the same rotation, measured in the same benchmark) and x_memcpy (their ratio). FLATSIGHT_BENCH_FRAMES sets the frames per scenario
 // (default 24). JSON: --benchmark_format=json or --benchmark_out=FILE.
 #include <benchmark/benchmark.h>
 
@@ -129,14 +129,15 @@ double thread_cpu_us() {
   return static_cast<double>(t.tv_sec) * 1e6 + static_cast<double>(t.tv_nsec) * 1e-3;
 }
 
-// Mean CPU time of one memcpy of the frame (us), over 250 copies.
-double memcpy_us(const cv::Mat& frame) {
-  const std::size_t bytes = frame.total() * frame.elemSize();
+// Mean CPU time of one memcpy of a frame (us), over 250 copies taking the corpus frames in the
+// same rotation as the extraction loop, so that both see the same cache conditions.
+double memcpy_us(const std::vector<cv::Mat>& frames) {
+  const std::size_t bytes = frames[0].total() * frames[0].elemSize();
   std::vector<unsigned char> dst(bytes);
-  std::memcpy(dst.data(), frame.data, bytes);  // fault the pages in first
+  std::memcpy(dst.data(), frames[0].data, bytes);  // fault the pages in first
   const double t0 = thread_cpu_us();
   for (int i = 0; i < 250; ++i) {
-    std::memcpy(dst.data(), frame.data, bytes);
+    std::memcpy(dst.data(), frames[static_cast<std::size_t>(i) % frames.size()].data, bytes);
     benchmark::DoNotOptimize(dst.data());
     benchmark::ClobberMemory();
   }
@@ -173,7 +174,7 @@ void bench_extract(benchmark::State& state, const std::string& scenario, Method 
     run(i);
     acc.add((m == Method::kMethod || m == Method::kWholeImage) ? rows_of(r) : rows, c.truth[i], c.visible[i]);
   }
-  const double copy_us = memcpy_us(c.frames[0]);
+  const double copy_us = memcpy_us(c.frames);
   std::size_t i = 0;
   double total_us = 0.0;
   long long n = 0;

@@ -38,7 +38,7 @@ struct ExtractionParams {
   /// estimate (fractional end pixels), which removes the bias of a window centred on an integer row.
   int peak_half_window_px = 3;
   /// Centre-of-mass refinements with a re-centred window (0 = plain centre of mass).
-  int refine_iterations = 2;
+  int refine_iterations = 1;
   /// Background of the column: the mean of the rows at distance (peak_half_window_px,
   /// background_outer_px] above and below the maximum (the paper's "pixels around the laser,
   /// excluding the area of the maximum"). Must exceed peak_half_window_px.

@@ -35,7 +35,9 @@ TEST_CASE("the emulator camera renders the frame of each scheduled time, one per
           "[acquisition][sources]") {
   auto clock = make_emulator_clock(emulator_config());
   CameraConfig config;
-  config.rate_hz = 25.0;
+  // Low rates: a render slower than a whole period (a loaded machine) restarts the schedule,
+  // which this test must not mistake for a wrong period.
+  config.rate_hz = 5.0;
   auto camera = make_emulator_camera(clock, config);
   std::string error;
   REQUIRE(camera->open(&error));
@@ -43,10 +45,10 @@ TEST_CASE("the emulator camera renders the frame of each scheduled time, one per
   idl::Frame a, b, c;
   REQUIRE(camera->grab(a, std::chrono::seconds(1)).status == GrabStatus::kFrame);
   REQUIRE(camera->grab(b, std::chrono::seconds(1)).status == GrabStatus::kFrame);
-  CHECK(b.stamp_ns() - a.stamp_ns() == 40'000'000);  // 25 Hz, exactly: the schedule, not the clock
-  REQUIRE(camera->set_frame_rate(50.0, &error) == 50.0);
+  CHECK(b.stamp_ns() - a.stamp_ns() == 200'000'000);  // 5 Hz, exactly: the schedule, not the clock
+  REQUIRE(camera->set_frame_rate(10.0, &error) == 10.0);
   REQUIRE(camera->grab(c, std::chrono::seconds(1)).status == GrabStatus::kFrame);
-  CHECK(c.stamp_ns() - b.stamp_ns() == 20'000'000);  // the new rate applies to the next frame
+  CHECK(c.stamp_ns() - b.stamp_ns() == 100'000'000);  // the new rate applies to the next frame
   CHECK(c.width() == 1280);
   CHECK(c.height() == 1024);
   CHECK(c.pixel_format() == idl::PixelFormat::MONO8);

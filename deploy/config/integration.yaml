@@ -4,7 +4,7 @@ edge_margin_mm: 10         # strip left out at each edge
 interval_m: 2.0            # integration interval along the strip, m
 overlap: 0.0               # 0 none, 0.5 the paper's Fig. 4
 reference: mean            # reference fibre of eq. (1): shortest | centre | mean
-max_gap_m: 0.10            # longest stretch bridged by interpolation
+max_gap_m: 0.15            # longest stretch bridged by interpolation (> speed / frame rate)
 head_frames: 3             # frames with the strip that make a head
 tail_frames: 10            # frames without the strip that make a tail
 strip_id_prefix: strip     # strip ids "strip-1", "strip-2", ... unless the PLC names the strip

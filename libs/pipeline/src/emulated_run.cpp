@@ -61,7 +61,9 @@ EmulatedRunResult run_emulated(const sim::Scenario& scenario, std::uint64_t seed
       processing.extraction.roll_path = fit.roll_path;
     }
     result.roll_path = processing.extraction.roll_path;
-    FrameProcessor processor(processing, geometry::LaserPlaneLut::build(emulator.camera()));
+    FrameProcessor processor(processing, params.lut != nullptr
+                                             ? *params.lut
+                                             : geometry::LaserPlaneLut::build(emulator.camera()));
     StripIntegrator integrator(params.integration);
 
     cv::Mat image;

@@ -38,7 +38,9 @@ HealthPublisher::~HealthPublisher() {
   }
   wake_.notify_all();
   thread_.join();
-  publish_now();
+  // The last report carries the counters as last refreshed: what the refresh callback reads may
+  // already be gone (it usually belongs to the service, destroyed before its health publisher).
+  publish(false);
 }
 
 void HealthPublisher::set_counter(const std::string& name, std::uint64_t value) {
@@ -62,13 +64,15 @@ void HealthPublisher::set_state(ServiceState state, const std::string& message) 
   message_ = message;
 }
 
-void HealthPublisher::publish_now() {
+void HealthPublisher::publish_now() { publish(true); }
+
+void HealthPublisher::publish(bool refresh_counters) {
   std::function<void(HealthPublisher&)> refresh;
   {
     std::lock_guard lock(mutex_);
     refresh = refresh_;
   }
-  if (refresh) refresh(*this);
+  if (refresh && refresh_counters) refresh(*this);
 
   idl::Health health;
   health.service(clip(service_, 48));

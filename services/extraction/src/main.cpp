@@ -147,6 +147,7 @@ int main(int argc, char** argv) {
       health.processing().record_us((done_ns - start_ns) / 1000.0);
       health.latency().record_us((fs::common::monotonic_ns() - item->received_ns) / 1000.0);
     }
+    health.on_report(nullptr);  // what it reads is destroyed before the publisher
     frames.close();
     std::fprintf(stderr, "flatsight-extraction: stopping (%llu profiles published, %llu frames unusable)\n",
                  static_cast<unsigned long long>(published), static_cast<unsigned long long>(bad_frames));

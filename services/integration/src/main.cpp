@@ -211,6 +211,7 @@ int main(int argc, char** argv) {
     }
     integrator.finish(fs::common::monotonic_ns());
     publish_results(0);
+    health.on_report(nullptr);  // what it reads is destroyed before the publisher
     strip_profiles.close();
     speed.close();
     std::fprintf(stderr, "flatsight-integration: stopping (%llu profiles published)\n",

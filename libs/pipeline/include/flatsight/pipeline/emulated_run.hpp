@@ -31,6 +31,9 @@ struct EmulatedRunParams {
   /// Without a roll path in `processing.extraction`, characterise it first from frames of the
   /// same installation with no strip (as a site does off line), instead of whole-image search.
   bool characterise_roll_path = true;
+  /// The look-up table of the scenario's installation, when the caller already has it (several
+  /// runs on one installation); null: built from the emulator's camera (about 1 s).
+  const geometry::LaserPlaneLut* lut = nullptr;
 };
 
 /// One fibre of one profile compared with the truth.

@@ -31,7 +31,7 @@ class HealthPublisher {
  public:
   HealthPublisher(Participant& participant, std::string service,
                   std::chrono::milliseconds period = std::chrono::milliseconds(1000));
-  ~HealthPublisher();  ///< publishes a last STOPPING report
+  ~HealthPublisher();  ///< publishes a last STOPPING report (without calling the refresh callback)
 
   /// Sets a counter (creating it); the value is published as is.
   void set_counter(const std::string& name, std::uint64_t value);
@@ -50,6 +50,7 @@ class HealthPublisher {
 
  private:
   void run();
+  void publish(bool refresh_counters);
 
   Participant& participant_;
   std::string service_;

@@ -7,7 +7,9 @@
 //
 // Each scenario is one experiment; each run renders a new strip of L metres (default 5: two 2 m
 // intervals) with a different noise seed. The range of an experiment is read from its file name
-// (range_<lo>_<hi>_expNN.yaml).
+// (range_<lo>_<hi>_expNN.yaml). Measured and true profiles are both taken relative to their mean
+// over the compared fibres (the default reference fibre), so the signed mean error is zero by
+// construction; the mean absolute error is reported beside it.
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -33,7 +35,6 @@ struct RangeStats {
   int profiles = 0;
   int experiments = 0;
   int runs = 0;
-  int defect_right = 0, defect_total = 0;
 };
 
 double p90_abs(std::vector<double> v) {
@@ -142,9 +143,10 @@ int main(int argc, char** argv) {
   out["max_extraction_us"] = extraction_us_max;
   out["mean_integration_us_per_frame"] = frames_total > 0 ? integration_us_sum / static_cast<double>(frames_total) : 0.0;
   for (const auto& [name, st] : ranges) {
-    double sum = 0.0, max_abs = 0.0;
+    double sum = 0.0, sum_abs = 0.0, max_abs = 0.0;
     for (double v : st.errors) {
       sum += v;
+      sum_abs += std::abs(v);
       max_abs = std::max(max_abs, std::abs(v));
     }
     nlohmann::json r = {{"experiments", st.experiments},
@@ -152,6 +154,7 @@ int main(int argc, char** argv) {
                         {"profiles", st.profiles},
                         {"fibres_compared", st.errors.size()},
                         {"mean_error_iu", st.errors.empty() ? 0.0 : sum / static_cast<double>(st.errors.size())},
+                        {"mean_abs_error_iu", st.errors.empty() ? 0.0 : sum_abs / static_cast<double>(st.errors.size())},
                         {"dispersion90_iu", p90_abs(st.errors)},
                         {"max_abs_error_iu", max_abs}};
     if (paper.count(name) > 0) {

@@ -22,6 +22,7 @@ bool StripIntegratorParams::validate(std::string* error) const {
     return fail("strip_id_prefix: expected 1 to 40 characters");
   }
   if (speed_history_ns <= 0) return fail("speed_history_ns: expected a positive duration");
+  if (!(despike_mm >= 0.0)) return fail("despike_mm: expected a number >= 0");
   return true;
 }
 
@@ -72,6 +73,28 @@ void StripIntegrator::sample(const StripProfileData& profile, bool present, Samp
   view.right_edge_mm = profile.right_edge_mm;
   const auto r = flatness::sample_fibres(view, params_.layout, out.heights, out.valid, out.x);
   if (r.ok) out.width_mm = profile.right_edge_mm - profile.left_edge_mm;
+  if (!r.ok || params_.despike_mm <= 0.0) return;
+  // Despike against the median of the valid neighbours (the fibre itself included).
+  const int count = static_cast<int>(n);
+  std::vector<std::uint8_t> keep(out.valid);
+  for (int j = 0; j < count; ++j) {
+    if (out.valid[static_cast<std::size_t>(j)] == 0) continue;
+    window_.clear();
+    for (int k = std::max(0, j - 2); k <= std::min(count - 1, j + 2); ++k) {
+      if (out.valid[static_cast<std::size_t>(k)] != 0) window_.push_back(out.heights[static_cast<std::size_t>(k)]);
+    }
+    if (window_.size() < 3) continue;
+    auto mid = window_.begin() + static_cast<std::ptrdiff_t>(window_.size() / 2);
+    std::nth_element(window_.begin(), mid, window_.end());
+    if (std::abs(out.heights[static_cast<std::size_t>(j)] - *mid) > params_.despike_mm) {
+      keep[static_cast<std::size_t>(j)] = 0;
+      ++spikes_rejected_;
+    }
+  }
+  for (int j = 0; j < count; ++j) {
+    if (keep[static_cast<std::size_t>(j)] == 0) out.heights[static_cast<std::size_t>(j)] = 0.0;
+  }
+  out.valid.swap(keep);
 }
 
 void StripIntegrator::begin(std::int64_t stamp_ns) noexcept {

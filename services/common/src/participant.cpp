@@ -3,7 +3,16 @@
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 
+#include <flatsight/idl/FlatnessProfile.h>
+#include <flatsight/idl/Frame.h>
+#include <flatsight/idl/Health.h>
+#include <flatsight/idl/Recorder.h>
+#include <flatsight/idl/SpeedSample.h>
+#include <flatsight/idl/StripEvent.h>
+#include <flatsight/idl/StripProfile.h>
+
 #include <cstdlib>
+#include <mutex>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -28,8 +37,28 @@ int resolve_domain(int requested) {
   return domain;
 }
 
+namespace {
+// Fast DDS 2.9 registers a generated type's TypeObject the first time a sample of it is
+// constructed, and two threads doing that at once crash in TypeObjectFactory. Constructing one of
+// each here, once, on the thread that creates the participant, keeps workers from racing.
+void register_all_types() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    idl::Frame frame;
+    idl::SpeedSample speed;
+    idl::StripProfile strip;
+    idl::FlatnessProfile flatness;
+    idl::StripEvent event;
+    idl::RecorderCommand command;
+    idl::RecorderStatus status;
+    idl::Health health;
+  });
+}
+}  // namespace
+
 std::unique_ptr<Participant> Participant::create(const ParticipantOptions& options,
                                                  std::string* error) {
+  register_all_types();
   auto fail = [error](const std::string& message) {
     if (error != nullptr) *error = message;
     return std::unique_ptr<Participant>();

@@ -46,6 +46,7 @@ bool load_settings(const std::string& path, Settings& s) {
     p.head_frames = static_cast<int>(config.integer("head_frames", p.head_frames, 1, 1000));
     p.tail_frames = static_cast<int>(config.integer("tail_frames", p.tail_frames, 1, 1000));
     p.strip_id_prefix = config.string("strip_id_prefix", p.strip_id_prefix);
+    p.despike_mm = config.number("despike_mm", p.despike_mm, 0, 1000);
     s.out_dir = config.string("out_dir", s.out_dir);
     s.map_width_mm = config.number("map_width_mm", s.map_width_mm, 0, 5000);
     config.reject_unknown_keys();
@@ -145,6 +146,7 @@ int main(int argc, char** argv) {
       h.set_counter("speed_invalid", integrator.speed_invalid());
       h.set_counter("speed_rejected", integrator.integrator().speed_rejected());
       h.set_counter("frames_rejected", integrator.integrator().frames_rejected());
+      h.set_counter("fibre_spikes_rejected", integrator.spikes_rejected());
       h.set_counter("profiles_published", published);
       h.set_counter("profiles_flagged", flagged);
       h.set_counter("strips", integrator.strips());

@@ -26,6 +26,11 @@ struct StripIntegratorParams {
   int tail_frames = 10;
   /// Strip ids are "<prefix>-<n>" (n from 1) unless set_next_strip_id() gave one (from the PLC).
   std::string strip_id_prefix = "strip";
+  /// A fibre height farther than this from the median of its 5 neighbours (fibres j-2..j+2) in
+  /// the same frame is a false stripe point (a spark, a reflection taken for the stripe) and is
+  /// made invalid, to be bridged like any gap. Fibres are a few mm apart, so a real surface
+  /// cannot step this much from one to the next. mm; 0 disables.
+  double despike_mm = 3.0;
   /// Speed samples kept while no strip is under the laser (fed to the next strip), ns.
   std::int64_t speed_history_ns = 2'000'000'000;
   bool validate(std::string* error) const;
@@ -66,6 +71,8 @@ class StripIntegrator {
   const std::string& strip_id() const { return strip_id_; }
   std::uint64_t frames() const { return frames_; }
   std::uint64_t speed_invalid() const { return speed_invalid_; }
+  /// Fibre heights rejected by the despike test since construction.
+  std::uint64_t spikes_rejected() const { return spikes_rejected_; }
   std::uint64_t strips() const { return strips_; }
   const flatness::FlatnessIntegrator& integrator() const { return integrator_; }
 
@@ -92,6 +99,8 @@ class StripIntegrator {
   std::uint64_t strips_ = 0;
   std::uint64_t frames_ = 0;
   std::uint64_t speed_invalid_ = 0;
+  std::uint64_t spikes_rejected_ = 0;
+  std::vector<double> window_;
   int present_run_ = 0;
   int absent_run_ = 0;
   std::deque<Sampled> head_buffer_;

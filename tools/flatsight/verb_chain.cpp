@@ -119,6 +119,14 @@ void add_chain_verb(CLI::App& app, int& exit_code) {
     nlohmann::json defects = nlohmann::json::object();
     for (const auto& p : result.profiles) defects[flatness::to_string(p.defect)] = defects.value(flatness::to_string(p.defect), 0) + 1;
     summary["defects"] = defects;
+    nlohmann::json per_profile = nlohmann::json::array();
+    for (const auto& p : result.profiles) {
+      per_profile.push_back({{"interval", p.interval}, {"start_m", p.start_m}, {"usable", p.quality.usable},
+                             {"quality_flags", p.quality.flags}, {"coverage", p.quality.coverage},
+                             {"fibre_valid_fraction", p.quality.fibre_valid_fraction},
+                             {"defect", flatness::to_string(p.defect)}, {"max_iunits", p.max_iunits}});
+    }
+    summary["profile_quality"] = per_profile;
 
     if (!o->out.empty()) {
       std::filesystem::create_directories(o->out);

@@ -75,6 +75,17 @@ SurfaceModel::SurfaceModel(const Scenario& scenario, std::uint64_t seed)
     waves_.push_back(std::move(w));
   }
 
+  // A strip rests on the rolls: its deepest trough (every wave at its trough, the rigid cross tilt
+  // at its low edge) touches the nominal top surface, and everything else lies above it, as on a
+  // real roll path. Without the lift the waves would dip below the rolls.
+  double deepest = 0.0;
+  for (int i = 0; i < n; ++i) {
+    double sum = 0.0;
+    for (const Wave& w : waves_) sum += w.amplitude_mm[static_cast<std::size_t>(i)];
+    deepest = std::max(deepest, sum);
+  }
+  lift_mm_ = deepest + std::abs(cross_tilt_mm_) / 2.0;
+
   if (scenario.strip.roughness_mm > 0.0) {
     rough_step_mm_ = scenario.strip.roughness_length_mm;
     rough_nu_ = static_cast<int>(std::ceil(width_mm_ / rough_step_mm_)) + 2;
@@ -110,7 +121,7 @@ double SurfaceModel::roughness_mm(double u_mm, double s_m) const {
 
 double SurfaceModel::height_mm(double u_mm, double s_m, double* dh_ds) const {
   const double u = std::clamp(u_mm, 0.0, width_mm_);
-  double h = cross_tilt_mm_ * (u / width_mm_ - 0.5);
+  double h = lift_mm_ + cross_tilt_mm_ * (u / width_mm_ - 0.5);
   double d = 0.0;
   if (!waves_.empty()) {
     const double f = u / kTableStepMm;

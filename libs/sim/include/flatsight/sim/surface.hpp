@@ -5,6 +5,8 @@
 /// Strip coordinates: u_mm across the strip from its left edge (0 .. width_mm), s_m along the
 /// strip from its head (metres). The surface height h(u, s) in mm is relative to the strip's
 /// nominal top surface (thickness and the rigid motions of the strip are added by the emulator).
+/// The waves are lifted by their deepest possible trough (`lift_mm()`), so that the strip rests on
+/// the rolls instead of dipping below them.
 ///
 /// Each defect k has a target I-unit distribution I_k(u) across the width (see DefectType) and a
 /// wave length lambda_k; its wave is
@@ -43,6 +45,9 @@ class SurfaceModel {
   /// Lateral position of fibre j's centre line from the left edge, mm.
   double fibre_u_mm(int j) const { return (j + 0.5) * width_mm_ / fibres_; }
 
+  /// The constant added to every height so that the deepest trough touches the rolls, mm.
+  double lift_mm() const { return lift_mm_; }
+
   /// Length in metres of the fibre at u_mm between s0_m and s1_m (s1 > s0), integrated
   /// numerically along the surface (chord sum at `step_mm`, computed as the excess over the flat
   /// length to keep precision). Roughness and every wave are included.
@@ -59,6 +64,7 @@ class SurfaceModel {
   double width_mm_ = 0.0;
   int fibres_ = 0;
   double cross_tilt_mm_ = 0.0;
+  double lift_mm_ = 0.0;
   std::vector<Wave> waves_;
   std::vector<double> target_iunits_;   // at u = i * kTableStepMm
   // Roughness: a periodic tile of smoothed random heights, bilinear interpolation.

@@ -305,7 +305,22 @@ bool render_map_png(const FlatnessMap& map, const MapRenderParams& params, const
       hi = std::max(hi, map.iunits[k]);
     }
     const bool signed_scale = lo < 0.0;
-    const double limit = params.limit_iu > 0.0 ? params.limit_iu : nice_ceil(std::max(std::fabs(lo), std::fabs(hi)));
+    // Automatic scale: the 99th percentile of |I|, so that a few false points do not wash out the
+    // map; cells beyond it show the end colour, and the title says the scale is clipped.
+    std::vector<double> magnitudes;
+    magnitudes.reserve(map.iunits.size());
+    for (std::size_t k = 0; k < map.iunits.size(); ++k) {
+      if (map.valid[k] != 0) magnitudes.push_back(std::fabs(map.iunits[k]));
+    }
+    double p99 = 0.0;
+    if (!magnitudes.empty()) {
+      auto nth = magnitudes.begin() + static_cast<std::ptrdiff_t>((magnitudes.size() - 1) * 99 / 100);
+      std::nth_element(magnitudes.begin(), nth, magnitudes.end());
+      p99 = *nth;
+    }
+    const double largest = std::max(std::fabs(lo), std::fabs(hi));
+    const double limit = params.limit_iu > 0.0 ? params.limit_iu : nice_ceil(std::max(p99, 1e-3));
+    const bool clipped = largest > limit;
     const double cmin = signed_scale ? -limit : 0.0;
 
     // Length axis: from the first start to the last end; each pixel row shows the profile whose
@@ -382,7 +397,8 @@ bool render_map_png(const FlatnessMap& map, const MapRenderParams& params, const
 
     const std::string title = "Strip " + (map.strip_id.empty() ? std::string("(no id)") : map.strip_id) +
                               ": flatness map, " + std::to_string(rows) + " profiles, " + std::to_string(n) +
-                              " fibres, max " + fmt(std::round(hi * 10.0) / 10.0) + " I-units";
+                              " fibres, max " + fmt(std::round(hi * 10.0) / 10.0) + " I-units" +
+                              (clipped ? " (colour scale clipped)" : "");
     text(img, title, cv::Point(ml, 30), 0.6);
     if (!cv::imwrite(path, img)) return set_error(error, path + ": cannot write the PNG");
   } catch (const cv::Exception& e) {

@@ -68,7 +68,7 @@ struct MapRenderParams {
   int plot_width_px = 900;    ///< plot area, pixels. >= 100
   int plot_height_px = 700;
   /// Colour scale limit, I-units: the scale is [-limit, +limit] (blue - white - red) when the map
-  /// has negative values, else [0, limit] (white - red). 0: the largest |value| rounded up to a
+  /// has negative values, else [0, limit] (white - red). 0: the 99th percentile of |value| rounded up to a
   /// "nice" number.
   double limit_iu = 0.0;
   bool validate(std::string* error) const;

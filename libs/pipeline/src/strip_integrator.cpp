@@ -76,7 +76,8 @@ void StripIntegrator::sample(const StripProfileData& profile, bool present, Samp
   if (!r.ok || params_.despike_mm <= 0.0) return;
   // Despike against the median of the valid neighbours (the fibre itself included).
   const int count = static_cast<int>(n);
-  std::vector<std::uint8_t> keep(out.valid);
+  std::vector<std::uint8_t>& keep = keep_;
+  keep.assign(out.valid.begin(), out.valid.end());
   for (int j = 0; j < count; ++j) {
     if (out.valid[static_cast<std::size_t>(j)] == 0) continue;
     window_.clear();

@@ -1,4 +1,6 @@
 // flatsight-extraction: frames in, strip profiles out (the paper's intraframe stage).
+#include <array>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <string>
@@ -104,15 +106,25 @@ int main(int argc, char** argv) {
                                                       static_cast<std::size_t>(settings.queue_depth));
     fs::dds::Writer<fs::idl::StripProfilePubSubType> profiles_out(*participant,
                                                                   fs::dds::kStripProfilesTopic);
-    std::uint64_t published = 0, bad_frames = 0, no_strip = 0;
-    std::map<std::string, std::uint64_t> defects;
+    // Counters written by the worker and read by the health thread.
+    std::atomic<std::uint64_t> published{0}, bad_frames{0}, no_strip{0}, rejected{0};
+    constexpr int kDefects = static_cast<int>(fs::extraction::FrameDefect::kSaturated) + 1;
+    std::array<std::atomic<std::uint64_t>, kDefects> defects{};
     health.on_report([&](fs::dds::HealthPublisher& h) {
       h.set_counter("frames_received", frames.received());
       h.set_counter("frames_dropped", frames.dropped());
-      h.set_counter("profiles_published", published);
-      h.set_counter("frames_unusable", bad_frames);
-      h.set_counter("frames_without_strip", no_strip);
-      for (const auto& [name, count] : defects) h.set_counter("frames_" + name, count);
+      h.set_counter("profiles_published", published.load());
+      h.set_counter("frames_unusable", bad_frames.load());
+      h.set_counter("frames_without_strip", no_strip.load());
+      h.set_counter("frames_rejected", rejected.load());
+      for (int d = 1; d < kDefects; ++d) {
+        const auto n = defects[static_cast<std::size_t>(d)].load();
+        if (n > 0) {
+          h.set_counter(std::string("frames_") +
+                            fs::extraction::to_string(static_cast<fs::extraction::FrameDefect>(d)),
+                        n);
+        }
+      }
     });
     health.set_state(fs::dds::ServiceState::kOk);
     std::fprintf(stderr, "flatsight-extraction: running on domain %d with %s\n", participant->domain(),
@@ -130,12 +142,12 @@ int main(int argc, char** argv) {
                                                         processor.lut().height(), storage, image);
       if (defect != fs::extraction::FrameDefect::kNone) {
         ++bad_frames;
-        ++defects[fs::extraction::to_string(defect)];
+        ++defects[static_cast<std::size_t>(defect)];
         continue;
       }
       if (!processor.process(image, item->sample.seq(), item->sample.stamp_ns(), profile)) {
         ++bad_frames;
-        ++defects["rejected"];
+        ++rejected;
         continue;
       }
       if (!profile.strip_present) ++no_strip;
@@ -150,7 +162,8 @@ int main(int argc, char** argv) {
     health.on_report(nullptr);  // what it reads is destroyed before the publisher
     frames.close();
     std::fprintf(stderr, "flatsight-extraction: stopping (%llu profiles published, %llu frames unusable)\n",
-                 static_cast<unsigned long long>(published), static_cast<unsigned long long>(bad_frames));
+                 static_cast<unsigned long long>(published.load()),
+                 static_cast<unsigned long long>(bad_frames.load()));
   }
   participant.reset();
   return 0;

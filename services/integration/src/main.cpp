@@ -1,5 +1,6 @@
 // flatsight-integration: strip profiles + speed in, flatness profiles and strip events out
 // (the paper's interframe stage).
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -137,20 +138,30 @@ int main(int argc, char** argv) {
     fs::dds::Writer<fs::idl::FlatnessProfilePubSubType> flatness_out(*participant,
                                                                      fs::dds::kFlatnessProfilesTopic);
     fs::dds::Writer<fs::idl::StripEventPubSubType> events_out(*participant, fs::dds::kStripEventsTopic);
-    std::uint64_t published = 0, flagged = 0, events = 0;
+    // Counters written by the worker and read by the health thread; the integrator's own counters
+    // are copied into atomics by the worker after each frame (the integrator is not thread-safe).
+    std::atomic<std::uint64_t> published{0}, flagged{0}, events{0};
+    std::atomic<std::uint64_t> speed_invalid{0}, speed_rejected{0}, frames_rejected{0}, spikes{0}, strips{0};
+    auto copy_integrator_counters = [&] {
+      speed_invalid = integrator.speed_invalid();
+      speed_rejected = integrator.integrator().speed_rejected();
+      frames_rejected = integrator.integrator().frames_rejected();
+      spikes = integrator.spikes_rejected();
+      strips = integrator.strips();
+    };
     health.on_report([&](fs::dds::HealthPublisher& h) {
       h.set_counter("strip_profiles_received", strip_profiles.received());
       h.set_counter("strip_profiles_dropped", strip_profiles.dropped());
       h.set_counter("speed_received", speed.received());
       h.set_counter("speed_dropped", speed.dropped());
-      h.set_counter("speed_invalid", integrator.speed_invalid());
-      h.set_counter("speed_rejected", integrator.integrator().speed_rejected());
-      h.set_counter("frames_rejected", integrator.integrator().frames_rejected());
-      h.set_counter("fibre_spikes_rejected", integrator.spikes_rejected());
-      h.set_counter("profiles_published", published);
-      h.set_counter("profiles_flagged", flagged);
-      h.set_counter("strips", integrator.strips());
-      h.set_counter("strip_events", events);
+      h.set_counter("speed_invalid", speed_invalid.load());
+      h.set_counter("speed_rejected", speed_rejected.load());
+      h.set_counter("frames_rejected", frames_rejected.load());
+      h.set_counter("fibre_spikes_rejected", spikes.load());
+      h.set_counter("profiles_published", published.load());
+      h.set_counter("profiles_flagged", flagged.load());
+      h.set_counter("strips", strips.load());
+      h.set_counter("strip_events", events.load());
     });
     health.set_state(fs::dds::ServiceState::kOk);
     std::fprintf(stderr, "flatsight-integration: running on domain %d, %d fibres, intervals of %.2f m\n",
@@ -209,6 +220,7 @@ int main(int argc, char** argv) {
       if (data.strip_present) strip_width = data.right_edge_mm - data.left_edge_mm;
       integrator.add_profile(data);
       publish_results(item->received_ns);
+      copy_integrator_counters();
       health.processing().record_us((fs::common::monotonic_ns() - start_ns) / 1000.0);
     }
     integrator.finish(fs::common::monotonic_ns());
@@ -217,7 +229,7 @@ int main(int argc, char** argv) {
     strip_profiles.close();
     speed.close();
     std::fprintf(stderr, "flatsight-integration: stopping (%llu profiles published)\n",
-                 static_cast<unsigned long long>(published));
+                 static_cast<unsigned long long>(published.load()));
   }
   participant.reset();
   return 0;

@@ -101,6 +101,7 @@ class StripIntegrator {
   std::uint64_t speed_invalid_ = 0;
   std::uint64_t spikes_rejected_ = 0;
   std::vector<double> window_;
+  std::vector<std::uint8_t> keep_;
   int present_run_ = 0;
   int absent_run_ = 0;
   std::deque<Sampled> head_buffer_;

@@ -103,12 +103,12 @@ int run_intrinsic(const IntrinsicArgs& a) {
     return 1;
   }
   geometry::CalibrationData data;
-  // A placeholder pose that passes validation (camera above the plane); has_laser_plane = false
-  // tells readers that only the intrinsics are meaningful.
-  geometry::Pose placeholder;
-  placeholder.R << 1, 0, 0, 0, -1, 0, 0, 0, -1;
-  placeholder.t = Eigen::Vector3d(0.0, 0.0, 1000.0);
-  data.model = geometry::CameraModel(r.image_size, r.intrinsics, r.distortion, placeholder, {});
+  // A nominal pose that passes validation (camera 1 m above the plane), not a measurement:
+  // has_laser_plane = false tells readers that only the intrinsics are meaningful.
+  geometry::Pose nominal_pose;
+  nominal_pose.R << 1, 0, 0, 0, -1, 0, 0, 0, -1;
+  nominal_pose.t = Eigen::Vector3d(0.0, 0.0, 1000.0);
+  data.model = geometry::CameraModel(r.image_size, r.intrinsics, r.distortion, nominal_pose, {});
   data.has_laser_plane = false;
   data.intrinsic.rms_px = r.rms_px;
   data.intrinsic.views_used = static_cast<int>(r.used.size());

@@ -59,7 +59,8 @@ struct LaserPlaneResiduals {
 
 /// Everything a calibration file holds.
 struct CalibrationData {
-  /// The camera; when has_laser_plane is false, its pose and laser plane are placeholders.
+  /// The camera; when has_laser_plane is false (an intrinsic-only file), its pose and laser plane
+  /// are a nominal camera 1 m above the plane looking down, not measured: do not map with them.
   CameraModel model;
   bool has_laser_plane = false;
   IntrinsicResiduals intrinsic;

@@ -87,7 +87,7 @@ struct VelocimeterSettings {
 
 /// Kinds of flatness defect, each given as a target I-unit distribution across the width.
 enum class DefectType {
-  kFlat,           ///< nothing (placeholder: a flat strip)
+  kFlat,           ///< no defect: a flat strip
   kTilt,           ///< bad leveling: I-units rise linearly from one edge to the other
   kWavyEdge,       ///< long edge(s): I-units (1 - d / extent)^2 within `extent` of the edge
   kCentreBuckle,   ///< long centre: (1 - |u - 0.5| / extent)^2

@@ -23,6 +23,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "flatsight/common/latency_stats.hpp"
+
 #include "flatsight/pipeline/emulated_run.hpp"
 #include "flatsight/sim/emulator.hpp"
 
@@ -37,12 +39,10 @@ struct RangeStats {
   int runs = 0;
 };
 
+// 90 % dispersion: the 90th percentile of |error|.
 double p90_abs(std::vector<double> v) {
-  if (v.empty()) return 0.0;
   for (auto& x : v) x = std::abs(x);
-  const auto k = static_cast<std::size_t>(std::ceil(0.9 * static_cast<double>(v.size()))) - 1;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
-  return v[k];
+  return flatsight::common::percentile(std::move(v), 90.0);
 }
 
 std::string range_of(const std::string& path) {

@@ -13,12 +13,14 @@ void add_dds_options(CLI::App& verb, DdsOptions& options) {
   verb.add_option("--dds-profile", options.profile, "participant profile name in that file");
 }
 
-std::unique_ptr<dds::Participant> join(const DdsOptions& options, const std::string& name) {
+std::unique_ptr<dds::Participant> join(const DdsOptions& options, const std::string& name,
+                                      eprosima::fastdds::dds::DomainParticipantListener* listener) {
   dds::ParticipantOptions p;
   p.domain = options.domain;
   p.profiles_file = options.profiles;
   p.profile = options.profile;
   p.name = name;
+  p.listener = listener;
   std::string error;
   auto participant = dds::Participant::create(p, &error);
   if (!participant) std::fprintf(stderr, "flatsight: %s\n", error.c_str());

@@ -20,6 +20,7 @@ struct DdsOptions {
 void add_dds_options(CLI::App& verb, DdsOptions& options);
 
 /// Creates the participant or prints the reason on stderr and returns null.
-std::unique_ptr<dds::Participant> join(const DdsOptions& options, const std::string& name);
+std::unique_ptr<dds::Participant> join(const DdsOptions& options, const std::string& name,
+                                      eprosima::fastdds::dds::DomainParticipantListener* listener = nullptr);
 
 }  // namespace flatsight::tools

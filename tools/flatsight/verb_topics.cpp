@@ -98,20 +98,12 @@ void add_topics_verb(CLI::App& app, int& exit_code) {
   verb->add_flag("--json", options->json, "one JSON object per topic instead of a table");
   verb->callback([options, &exit_code] {
     DiscoveryListener listener;
-    DdsOptions dds = options->dds;
-    dds::ParticipantOptions p;
-    p.domain = dds.domain;
-    p.profiles_file = dds.profiles;
-    p.profile = dds.profile;
-    p.name = "flatsight-topics";
-    p.listener = &listener;
-    std::string error;
-    auto participant = dds::Participant::create(p, &error);
+    auto participant = join(options->dds, "flatsight-topics", &listener);
     if (!participant) {
-      std::fprintf(stderr, "flatsight: %s\n", error.c_str());
       exit_code = 1;
       return;
     }
+    const int domain = participant->domain();
     std::this_thread::sleep_for(std::chrono::duration<double>(options->wait_s));
     const auto topics = listener.snapshot();
     participant.reset();
@@ -129,8 +121,7 @@ void add_topics_verb(CLI::App& app, int& exit_code) {
         std::printf("%-34s %-36s %7zu %7zu\n", name.c_str(), join_types(seen.types).c_str(),
                     seen.writers.size(), seen.readers.size());
       }
-      if (topics.empty()) std::fprintf(stderr, "flatsight: no topics seen on domain %d\n",
-                                       participant ? 0 : dds::resolve_domain(options->dds.domain));
+      if (topics.empty()) std::fprintf(stderr, "flatsight: no topics seen on domain %d\n", domain);
     }
     exit_code = 0;
   });

@@ -15,9 +15,9 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
-#include <ctime>
 
 #include "flatsight/common/bounded_queue.hpp"
+#include "flatsight/common/clock.hpp"
 #include "flatsight/dds/participant.hpp"
 #include "flatsight/dds/topics.hpp"
 
@@ -147,9 +147,7 @@ class Reader {
           Received<Sample> item;
           if (reader->take_next_sample(&item.sample, &info) != ReturnCode_t::RETCODE_OK) break;
           if (!info.valid_data) continue;
-          timespec ts{};
-          clock_gettime(CLOCK_MONOTONIC, &ts);
-          item.received_ns = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+          item.received_ns = common::monotonic_ns();
           queue.push(std::move(item));
         }
       } catch (...) {

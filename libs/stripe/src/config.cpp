@@ -69,6 +69,8 @@ void apply(const YAML::Node& root, const std::string& prefix, ExtractionParams& 
       {"remove_islands", [&p](const YAML::Node& n, const std::string& k) { p.remove_islands = as_bool(n, k); }},
       {"max_gap_columns", integer(p.max_gap_columns)},
       {"max_gap_mismatch_px", dbl(p.max_gap_mismatch_px)},
+      {"gap_mismatch_per_column_px", dbl(p.gap_mismatch_per_column_px)},
+      {"smooth_half_columns", integer(p.smooth_half_columns)},
       {"roll_path",
        [&p](const YAML::Node& n, const std::string& k) {
          if (n.IsNull()) {

@@ -36,9 +36,25 @@ struct StripeExtractor::Workspace {
   std::vector<int> mc;
   std::vector<float> mr;
   std::vector<double> kx, ky;
+  std::vector<char> span_start;  // parallel to mc: first point of a kept span
   std::vector<int> accepted_c;
   std::vector<float> accepted_r;
   AkimaSpline spline;
+  // Gaps of the product stripe to fill after smoothing: the index j of the kept point before
+  // the gap, and the range [acc0, acc1) of its re-detected points in accepted_c.
+  struct GapFill {
+    int j, acc0, acc1;
+  };
+  std::vector<GapFill> gap_fills;
+  // Per column: a break of the stripe just before it (smoothing stops there); inside a gap that
+  // will be filled (smoothing continues across it).
+  std::vector<char> brk, bridged;
+  // Smoothing: measured columns, their rows, the smoothed rows; Savitzky-Golay coefficients of
+  // the quadratic at the centre of a full window of +-h columns, row h of (H+1) x (2H+1).
+  std::vector<int> sc;
+  std::vector<double> sy, sm;
+  std::vector<double> sg;
+  int sg_half = -1;
 };
 
 namespace {
@@ -175,9 +191,12 @@ class Run {
     auto& d = res_.diagnostics;
     ws_.top.assign(static_cast<std::size_t>(w_), kEmptyTop);
     ws_.bottom.assign(static_cast<std::size_t>(w_), 0);
+    ws_.brk.assign(static_cast<std::size_t>(w_), 0);
+    ws_.bridged.assign(static_cast<std::size_t>(w_), 0);
     if (p_.roll_path) {
       local_search();
       if (res_.roll_right_begin - res_.roll_left_end - 1 <= 2 * p_.strip_limit_margin_px) {
+        smooth();
         finish_status();
         return;
       }
@@ -201,6 +220,7 @@ class Run {
       d.pixels_read += ws_.bottom[c] - ws_.top[c] + 1;
     }
     if (c1 < c0) {
+      smooth();
       finish_status();
       return;
     }
@@ -425,10 +445,12 @@ class Run {
     d.residual_rms_px = count > 0 ? std::sqrt(sum_sq / count) : 0.0;
     ws_.mc.clear();
     ws_.mr.clear();
+    ws_.span_start.clear();
     for (const int i : ws_.kept) {
       for (int k = ws_.spans[i].first; k <= ws_.spans[i].last; ++k) {
         ws_.mc.push_back(ws_.pc[k]);
         ws_.mr.push_back(ws_.pr[k]);
+        ws_.span_start.push_back(k == ws_.spans[i].first ? 1 : 0);
       }
     }
   }
@@ -455,7 +477,7 @@ class Run {
         const double mr = ls_slope(c, r, rt.first, std::min(rt.last, rt.first + kSlopePoints));
         const Hermite hm{static_cast<double>(c[l.last]), r[l.last], ml,
                          static_cast<double>(c[rt.first]), r[rt.first], mr};
-        if (!continues(hm, p_.max_gap_mismatch_px)) continue;
+        if (!continues(hm, gap_tolerance(hm))) continue;
         const double tol = 2.0 * p_.link_epsilon_px;
         if (std::abs(r[s.first] - hm(c[s.first])) > tol && std::abs(r[s.last] - hm(c[s.last])) > tol) {
           ws_.keep[ws_.kept[k]] = 0;
@@ -466,7 +488,13 @@ class Run {
     }
   }
 
+  // Largest mismatch of the two sides' extrapolations for which a gap is bridged (px).
+  [[nodiscard]] double gap_tolerance(const Hermite& h) const {
+    return std::min(p_.max_gap_mismatch_px, p_.link_epsilon_px + p_.gap_mismatch_per_column_px * (h.x1 - h.x0));
+  }
+
   // ---- Step 5, stage 3: fill the gaps between kept points ---------------------------------
+  // Re-detection first, then the smoothing (stage 4), then the splines through the smoothed rows.
   void fill_gaps() {
     auto& d = res_.diagnostics;
     const int n = static_cast<int>(ws_.mc.size());
@@ -477,16 +505,24 @@ class Run {
       res_.points[mc[j]] = {mr[j], PointState::kMeasured, PointRegion::kSurface};
     }
     d.columns_measured += n;
+    ws_.accepted_c.clear();
+    ws_.accepted_r.clear();
+    ws_.gap_fills.clear();
     for (int j = 0; j + 1 < n; ++j) {
       const int gap = mc[j + 1] - mc[j] - 1;
-      if (gap <= 0 || gap > p_.max_gap_columns) continue;
+      if (gap == 0) {
+        // Two splines side by side: a break unless they continue each other within epsilon.
+        if (ws_.span_start[j + 1] && !continues(bridge(mc, mr, n, j), eps)) ws_.brk[mc[j + 1]] = 1;
+        continue;
+      }
+      if (gap > p_.max_gap_columns) continue;
       const Hermite pred = bridge(mc, mr, n, j);
-      if (!continues(pred, p_.max_gap_mismatch_px)) continue;
+      if (!continues(pred, gap_tolerance(pred))) continue;
       // Re-detect in a narrow band around the prediction: the stripe may be under a removed
       // streak or reflection, or weak but present.
-      ws_.accepted_c.clear();
-      ws_.accepted_r.clear();
+      const int acc0 = static_cast<int>(ws_.accepted_c.size());
       for (int c = mc[j] + 1; c < mc[j + 1]; ++c) {
+        ws_.bridged[c] = 1;
         const double y = pred(c);
         int a = static_cast<int>(std::floor(y - eps));
         int b = static_cast<int>(std::ceil(y + eps));
@@ -499,30 +535,32 @@ class Run {
         if (pk.significant && std::abs(pk.row - y) <= eps) {
           ws_.accepted_c.push_back(c);
           ws_.accepted_r.push_back(pk.row);
+          res_.points[c] = {pk.row, PointState::kMeasured, PointRegion::kSurface};
+          ++d.columns_measured;
         }
       }
-      // A new spline through the neighbours' ends and the agreeing points; interpolate the rest.
+      ws_.gap_fills.push_back({j, acc0, static_cast<int>(ws_.accepted_c.size())});
+    }
+    smooth();
+    // A new spline through the neighbours' ends and the agreeing points (smoothed rows);
+    // interpolate the rest.
+    for (const auto& g : ws_.gap_fills) {
+      const int j = g.j;
+      auto knot = [&](int c) {
+        ws_.kx.push_back(c);
+        ws_.ky.push_back(res_.points[c].row);
+      };
       ws_.kx.clear();
       ws_.ky.clear();
       for (int k = std::max(0, j - 8); k <= j; k += 4) {
         if (mc[j] - mc[k] > 16) continue;
-        ws_.kx.push_back(mc[k]);
-        ws_.ky.push_back(mr[k]);
+        knot(mc[k]);
       }
-      if (ws_.kx.empty() || ws_.kx.back() != mc[j]) {
-        ws_.kx.push_back(mc[j]);
-        ws_.ky.push_back(mr[j]);
-      }
-      for (std::size_t k = 0; k < ws_.accepted_c.size(); ++k) {
-        ws_.kx.push_back(ws_.accepted_c[k]);
-        ws_.ky.push_back(ws_.accepted_r[k]);
-        res_.points[ws_.accepted_c[k]] = {ws_.accepted_r[k], PointState::kMeasured, PointRegion::kSurface};
-        ++d.columns_measured;
-      }
+      if (ws_.kx.empty() || ws_.kx.back() != mc[j]) knot(mc[j]);
+      for (int k = g.acc0; k < g.acc1; ++k) knot(ws_.accepted_c[k]);
       for (int k = j + 1; k < n && k <= j + 9; k += 4) {
         if (mc[k] - mc[j + 1] > 16) break;
-        ws_.kx.push_back(mc[k]);
-        ws_.ky.push_back(mr[k]);
+        knot(mc[k]);
       }
       // Knots must be strictly increasing (they are: columns are sorted and distinct).
       if (!ws_.spline.fit(ws_.kx, ws_.ky)) continue;
@@ -533,7 +571,139 @@ class Run {
         ++d.columns_filled;
         any = true;
       }
-      if (any || !ws_.accepted_c.empty()) ++d.gaps_filled;
+      if (any || g.acc1 > g.acc0) ++d.gaps_filled;
+    }
+  }
+
+  // ---- Step 5, stage 4: smoothing along the stripe ----------------------------------------
+  // Savitzky-Golay coefficients (quadratic, value at the centre) for half widths 0..H.
+  void sg_table(int H) {
+    if (ws_.sg_half == H) return;
+    const int len = 2 * H + 1;
+    ws_.sg.assign(static_cast<std::size_t>((H + 1) * len), 0.0);
+    for (int h = 0; h <= H; ++h) {
+      double* g = ws_.sg.data() + static_cast<std::size_t>(h * len);
+      if (h < 2) {
+        g[0] = 1.0;  // a quadratic through 1 or 3 points is the point itself
+        continue;
+      }
+      const double den = (2.0 * h - 1.0) * (2.0 * h + 1.0) * (2.0 * h + 3.0);
+      for (int k = -h; k <= h; ++k) g[k + h] = 3.0 * (3.0 * h * h + 3.0 * h - 1.0 - 5.0 * k * k) / den;
+    }
+    ws_.sg_half = H;
+  }
+
+  // True if the measured columns a < b belong to one piece of stripe: same region, no break,
+  // every column between them filled or in a gap to be filled.
+  bool same_piece(int a, int b) const {
+    const StripePoint& pa = res_.points[a];
+    if (res_.points[b].region != pa.region || ws_.brk[b]) return false;
+    for (int c = a + 1; c < b; ++c) {
+      if (ws_.brk[c]) return false;
+      if (res_.points[c].state == PointState::kNone && !ws_.bridged[c]) return false;
+      if (res_.points[c].state != PointState::kNone && res_.points[c].region != pa.region) return false;
+    }
+    return true;
+  }
+
+  void smooth() {
+    const int H = p_.smooth_half_columns;
+    if (H < 2) return;
+    sg_table(H);
+    ws_.sc.clear();
+    ws_.sy.clear();
+    for (int c = 0; c < w_; ++c) {
+      if (res_.points[c].state != PointState::kMeasured) continue;
+      ws_.sc.push_back(c);
+      ws_.sy.push_back(res_.points[c].row);
+    }
+    const int n = static_cast<int>(ws_.sc.size());
+    ws_.sm.resize(static_cast<std::size_t>(n));
+    const int* sc = ws_.sc.data();
+    const double* sy = ws_.sy.data();
+    double* sm = ws_.sm.data();
+    const int len = 2 * H + 1;
+    int i0 = 0;
+    while (i0 < n) {
+      int i1 = i0;
+      while (i1 + 1 < n && same_piece(sc[i1], sc[i1 + 1])) ++i1;
+      const int cf = sc[i0], cl = sc[i1];
+      int lo = i0, hi = i0;  // window [lo, hi] of measured points
+      for (int i = i0; i <= i1; ++i) {
+        const int c = sc[i];
+        const int h = std::min({H, c - cf, cl - c});
+        while (sc[lo] < c - h) ++lo;
+        if (hi < i) hi = i;
+        while (hi + 1 <= i1 && sc[hi + 1] <= c + h) ++hi;
+        while (sc[hi] > c + h) --hi;
+        if (h < 2) {
+          sm[i] = sy[i];
+        } else if (hi - lo == 2 * h) {
+          // Every column of the window measured: the Savitzky-Golay filter.
+          const double* g = ws_.sg.data() + static_cast<std::size_t>(h * len) + h;
+          double v = 0.0;
+          for (int k = -h; k <= h; ++k) v += g[k] * sy[i + k];
+          sm[i] = v;
+        } else {
+          sm[i] = local_quadratic(sc, sy, lo, hi, c, sy[i]);
+        }
+      }
+      i0 = i1 + 1;
+    }
+    for (int i = 0; i < n; ++i) res_.points[sc[i]].row = static_cast<float>(sm[i]);
+    refill_roll();
+  }
+
+  // Value at column c of the least-squares quadratic through points [lo, hi]; `fallback` if the
+  // points do not determine one (fewer than 5, or all on one side).
+  static double local_quadratic(const int* sc, const double* sy, int lo, int hi, int c, double fallback) {
+    if (hi - lo + 1 < 5 || sc[lo] >= c || sc[hi] <= c) return fallback;
+    double s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0, t0 = 0, t1 = 0, t2 = 0;
+    for (int k = lo; k <= hi; ++k) {
+      const double x = sc[k] - c, x2 = x * x, y = sy[k] - fallback;
+      s0 += 1.0;
+      s1 += x;
+      s2 += x2;
+      s3 += x2 * x;
+      s4 += x2 * x2;
+      t0 += y;
+      t1 += y * x;
+      t2 += y * x2;
+    }
+    // Cramer's rule for the constant term of [s0 s1 s2; s1 s2 s3; s2 s3 s4] q = [t0 t1 t2].
+    const double det = s0 * (s2 * s4 - s3 * s3) - s1 * (s1 * s4 - s3 * s2) + s2 * (s1 * s3 - s2 * s2);
+    if (!(std::abs(det) > 1e-9)) return fallback;
+    const double num = t0 * (s2 * s4 - s3 * s3) - s1 * (t1 * s4 - s3 * t2) + s2 * (t1 * s3 - s2 * t2);
+    return fallback + num / det;
+  }
+
+  // Roll-path columns filled along the quadratic, re-interpolated between the smoothed rows of
+  // the measured columns around them.
+  void refill_roll() {
+    if (!p_.roll_path) return;
+    const RollPath& rp = *p_.roll_path;
+    int c = 0;
+    while (c < w_) {
+      const StripePoint& pt = res_.points[c];
+      if (pt.state != PointState::kFilled || pt.region != PointRegion::kRollPath) {
+        ++c;
+        continue;
+      }
+      int e = c;
+      while (e + 1 < w_ && res_.points[e + 1].state == PointState::kFilled &&
+             res_.points[e + 1].region == PointRegion::kRollPath)
+        ++e;
+      const int a = c - 1, b = e + 1;
+      if (a >= 0 && b < w_ && res_.points[a].state == PointState::kMeasured &&
+          res_.points[b].state == PointState::kMeasured && res_.points[a].region == PointRegion::kRollPath &&
+          res_.points[b].region == PointRegion::kRollPath) {
+        const double off0 = res_.points[a].row - rp.row_at(a), off1 = res_.points[b].row - rp.row_at(b);
+        for (int g = c; g <= e; ++g) {
+          const double t = static_cast<double>(g - a) / (b - a);
+          res_.points[g].row = static_cast<float>(rp.row_at(g) + off0 + t * (off1 - off0));
+        }
+      }
+      c = e + 1;
     }
   }
 

@@ -60,6 +60,10 @@ bool ExtractionParams::validate(std::string* error) const {
     return fail(error, "max_gap_columns: expected an integer in [0, 65535]");
   if (!finite(max_gap_mismatch_px) || max_gap_mismatch_px < 0.0)
     return fail(error, "max_gap_mismatch_px: expected a non-negative number");
+  if (!finite(gap_mismatch_per_column_px) || gap_mismatch_per_column_px < 0.0)
+    return fail(error, "gap_mismatch_per_column_px: expected a non-negative number");
+  if (smooth_half_columns < 0 || smooth_half_columns > 64)
+    return fail(error, "smooth_half_columns: expected an integer in [0, 64]");
   return true;
 }
 

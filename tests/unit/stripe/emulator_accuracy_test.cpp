@@ -82,12 +82,10 @@ TEST_CASE("each adverse condition alone keeps the stripe within 0.1 px RMS", "[s
   }
 }
 
-TEST_CASE("with all adverse conditions together no false point is reported", "[stripe][emulator]") {
+TEST_CASE("with all adverse conditions together the stripe is within 0.1 px RMS and no false point is reported", "[stripe][emulator]") {
   const AccuracyStats a = run_scenario("adverse_all", 3);
   INFO("rms " << a.rms_px() << " px, over 1 px " << a.over_1px_percent() << " %");
   CHECK(a.false_points == 0);
-  CHECK(a.over_1px_percent() <= 0.2);
-  // Issue 5 asks for 0.1 px; the method measures about 0.11 px on this scenario (the sensor noise
-  // of the combination dominates). 0.15 px bounds today's result and still catches a regression.
-  CHECK(a.rms_px() <= 0.15);
+  CHECK(a.over_1px_percent() <= 0.2);  // issue 5 goal
+  CHECK(a.rms_px() <= 0.1);            // issue 5 goal (the benchmark's 24 frames: about 0.08 px)
 }

@@ -109,6 +109,45 @@ TEST_CASE("a gap left by laser degradation is filled", "[stripe][extractor]") {
   CHECK(r.diagnostics.gaps_filled >= 2);
 }
 
+TEST_CASE("smoothing along the stripe reduces the noise of a weak stripe without moving a curved one", "[stripe][extractor]") {
+  std::vector<double> truth(kW);
+  for (int c = 0; c < kW; ++c) truth[c] = 500.0 + 30.0 * std::sin(c / 90.0);
+  cv::Mat f = blank(kW, kH, 20.0);
+  add_stripe(f, make_stripe(kW, [&](int c) { return truth[c]; }, 45.0, 1.2));
+  add_noise(f, 5.0, 21);
+  const cv::Mat img = to_image(f);
+  ExtractionParams raw;
+  raw.smooth_half_columns = 0;
+  const Errors e_raw = compare(extract_stripe(img, raw), truth);
+  const Errors e = compare(extract_stripe(img, ExtractionParams{}), truth);
+  INFO("rms raw " << e_raw.rms << " px, smoothed " << e.rms << " px");
+  REQUIRE(e_raw.compared > kW * 9 / 10);
+  REQUIRE(e.compared >= e_raw.compared);
+  // Independent noise over the 13 columns of a quadratic Savitzky-Golay window: the RMS falls to
+  // about 0.42 of the raw one; 0.6 leaves room for the window ends and for the curvature.
+  CHECK(e.rms < 0.6 * e_raw.rms);
+  // The curvature (0.004 px/column^2) is followed: a quadratic window has no second-order bias.
+  CHECK(e.rms < 0.1);
+}
+
+TEST_CASE("a step of a few pixels across a short gap is left as a break, not bridged", "[stripe][extractor]") {
+  std::vector<double> truth(kW);
+  for (int c = 0; c < kW; ++c) truth[c] = c < 640 ? 505.0 : 511.0;  // a strip edge onto the rolls
+  StripeSpec s = make_stripe(kW, [&](int c) { return truth[c]; }, 150.0, 1.2);
+  s.amplitude[638] = s.amplitude[639] = 0.0;  // the edge itself is not seen
+  cv::Mat f = blank(kW, kH, 12.0);
+  add_stripe(f, s);
+  add_noise(f, 2.0, 5);
+  const ExtractionResult r = extract_stripe(to_image(f));
+  REQUIRE(r.status == ExtractionStatus::kOk);
+  CHECK(r.points[638].state == PointState::kNone);
+  CHECK(r.points[639].state == PointState::kNone);
+  const Errors e = compare(r, truth);
+  // Smoothing stops at the break: the rows next to the step stay on their own side.
+  CHECK(e.over_1px == 0);
+  CHECK(e.max_abs < 0.2);
+}
+
 TEST_CASE("a spurious bright streak above the stripe is rejected", "[stripe][extractor]") {
   std::vector<double> truth(kW);
   for (int c = 0; c < kW; ++c) truth[c] = 700.0 - 0.02 * c;

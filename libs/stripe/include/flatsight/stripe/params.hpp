@@ -106,6 +106,22 @@ struct ExtractionParams {
   /// distance (px). A larger mismatch is a discontinuity of the surface (a fold, a crease, a
   /// step), left as a break rather than bridged with a wrong curve.
   double max_gap_mismatch_px = 12.0;
+  /// ... but over a short gap the sides must agree more closely: the tolerance is
+  /// link_epsilon_px + this * (columns from one side's end to the other's), capped at
+  /// max_gap_mismatch_px (0.1: 1.8 px across a 2-column gap, 12 px from about 100 columns). A
+  /// step of a few pixels at a strip edge is not bridged.
+  double gap_mismatch_per_column_px = 0.1;
+  /// Stage 4, smoothing: the stripe is a continuous curve across columns while the noise of the
+  /// centre of mass is independent from column to column, so each measured row is replaced by the
+  /// value at its column of the least-squares quadratic through the measured rows within +-h
+  /// columns (h = this, shrunk near the ends of a piece so that the window stays centred; a
+  /// Savitzky-Golay filter where every column is measured). Pieces never span a break (a gap left
+  /// unfilled, a discontinuity between splines, roll path / product). A quadratic follows any
+  /// curvature without bias; the cost is lateral resolution: detail narrower than about h
+  /// columns is attenuated (h = 6: 13 columns, the width of about two fibres of 200 across 1500 mm
+  /// in the default installation). Filled columns are interpolated from the smoothed rows. 0
+  /// disables the smoothing.
+  int smooth_half_columns = 6;
 
   /// Checks every field; on failure returns false and, if `error` is not null, names the first
   /// bad field and what was expected.

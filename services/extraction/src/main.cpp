@@ -2,6 +2,7 @@
 #include <array>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -117,6 +118,9 @@ int main(int argc, char** argv) {
       h.set_counter("frames_unusable", bad_frames.load());
       h.set_counter("frames_without_strip", no_strip.load());
       h.set_counter("frames_rejected", rejected.load());
+      // The health type carries p50/p99 only; the maxima over the same window go as counters.
+      h.set_counter("processing_max_us", static_cast<std::uint64_t>(std::llround(h.processing().summary().max_us)));
+      h.set_counter("latency_max_us", static_cast<std::uint64_t>(std::llround(h.latency().summary().max_us)));
       for (int d = 1; d < kDefects; ++d) {
         const auto n = defects[static_cast<std::size_t>(d)].load();
         if (n > 0) {

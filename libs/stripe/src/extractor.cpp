@@ -30,6 +30,7 @@ struct StripeExtractor::Workspace {
   std::vector<int> pc;
   std::vector<float> pr;
   std::vector<PeakSpan> spans;
+  SplitWorkspace split;
   std::vector<char> keep;
   std::vector<int> kept;  // indices of kept spans
   // Measured columns after linking (column order), for gap filling.
@@ -175,6 +176,98 @@ void area_argmax(const cv::Mat& img, int c0, int c1, int r0, int r1, const std::
     area_argmax_scalar<T, M>(p, c, c1, rr, top, bottom, maxv, arg);
   }
 }
+
+#if defined(__SSE2__)
+// 8-bit frames: the maximum and its first row as one signed 16-bit key per column,
+// key = ((v ^ 0x80) << 8) | (255 - (r - band_first)), so that the largest key is the largest
+// value and, among equal values, the smallest row (as area_argmax). The area is walked in blocks
+// of 16 * V columns, top to bottom, with the block's keys in registers: a row costs, per 16
+// columns, one load, an unpack and a max per 8 columns; the area test is made only on the rows
+// where part of the block is outside. Rows go in bands of 256 (the row code is one byte).
+template <int V>
+void block_argmax_u8(const cv::Mat& img, int c, int r_lo, int r_hi, int all_lo, int all_hi,
+                     const std::uint16_t* top, const std::uint16_t* bottom, std::uint8_t* maxv,
+                     std::uint16_t* arg) {
+  const __m128i flip = _mm_set1_epi8(static_cast<char>(0x80));
+  const std::size_t step = img.step[0];
+  for (int band = r_lo; band <= r_hi; band += 256) {
+    const int band_end = std::min(r_hi, band + 255);
+    __m128i acc[2 * V];
+    for (auto& a : acc) a = _mm_set1_epi16(std::numeric_limits<std::int16_t>::min());
+    const std::uint8_t* p = img.ptr<std::uint8_t>(band) + c;
+    for (int r = band; r <= band_end; ++r, p += step) {
+      const __m128i code = _mm_set1_epi8(static_cast<char>(255 - (r - band)));
+      const bool partial = r < all_lo || r > all_hi;  // part of the block outside the area
+      const __m128i vr = _mm_set1_epi16(static_cast<short>(r));
+      for (int k = 0; k < V; ++k) {
+        __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 16 * k));
+        if (partial) {
+          auto outside = [&](int j) {
+            const __m128i t = _mm_loadu_si128(reinterpret_cast<const __m128i*>(top + j));
+            const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(bottom + j));
+            return _mm_or_si128(_mm_cmpgt_epi16(t, vr), _mm_cmpgt_epi16(vr, b));
+          };
+          const int j = c + 16 * k;
+          v = _mm_andnot_si128(_mm_packs_epi16(outside(j), outside(j + 8)), v);  // outside: 0
+        }
+        v = _mm_xor_si128(v, flip);
+        acc[2 * k] = _mm_max_epi16(acc[2 * k], _mm_unpacklo_epi8(code, v));
+        acc[2 * k + 1] = _mm_max_epi16(acc[2 * k + 1], _mm_unpackhi_epi8(code, v));
+      }
+    }
+    alignas(16) std::int16_t keys[16 * V];
+    for (int k = 0; k < 2 * V; ++k) _mm_store_si128(reinterpret_cast<__m128i*>(keys + 8 * k), acc[k]);
+    for (int i = 0; i < 16 * V; ++i) {
+      const int col = c + i;
+      const auto kk = static_cast<std::uint16_t>(keys[i]);
+      const auto v = static_cast<std::uint8_t>((kk >> 8) ^ 0x80);
+      const int row = band + 255 - (kk & 0xff);
+      // An outside pixel enters as value 0, which never beats the initial maximum 0.
+      if (v > maxv[col] && row >= top[col] && row <= bottom[col]) {
+        maxv[col] = v;
+        arg[col] = static_cast<std::uint16_t>(row);
+      }
+    }
+  }
+}
+
+void area_argmax_u8(const cv::Mat& img, int c0, int c1, const std::uint16_t* top,
+                    const std::uint16_t* bottom, std::uint8_t* maxv, std::uint16_t* arg) {
+  for (int c = c0; c <= c1; ++c) {
+    maxv[c] = 0;
+    arg[c] = top[c];
+  }
+  auto bounds = [&](int c, int n, int& all_lo, int& all_hi, int& any_lo, int& any_hi) {
+    all_lo = 0;
+    all_hi = kMaxRows;
+    any_lo = kMaxRows;
+    any_hi = -1;
+    for (int k = c; k < c + n; ++k) {
+      all_lo = std::max<int>(all_lo, top[k]);
+      all_hi = std::min<int>(all_hi, bottom[k]);
+      if (top[k] > bottom[k]) continue;
+      any_lo = std::min<int>(any_lo, top[k]);
+      any_hi = std::max<int>(any_hi, bottom[k]);
+    }
+  };
+  int c = c0;
+  int all_lo, all_hi, any_lo, any_hi;
+  for (; c + 64 <= c1 + 1; c += 64) {
+    bounds(c, 64, all_lo, all_hi, any_lo, any_hi);
+    if (any_lo <= any_hi) block_argmax_u8<4>(img, c, any_lo, any_hi, all_lo, all_hi, top, bottom, maxv, arg);
+  }
+  for (; c + 16 <= c1 + 1; c += 16) {
+    bounds(c, 16, all_lo, all_hi, any_lo, any_hi);
+    if (any_lo <= any_hi) block_argmax_u8<1>(img, c, any_lo, any_hi, all_lo, all_hi, top, bottom, maxv, arg);
+  }
+  if (c <= c1) {
+    bounds(c, c1 - c + 1, all_lo, all_hi, any_lo, any_hi);
+    for (int r = any_lo; r <= any_hi; ++r)
+      area_argmax_scalar<std::uint8_t, std::uint8_t>(img.ptr<std::uint8_t>(r), c, c1, static_cast<std::uint16_t>(r),
+                                                     top, bottom, maxv, arg);
+  }
+}
+#endif
 
 template <typename T>
 class Run {
@@ -407,8 +500,12 @@ class Run {
     };
     if constexpr (sizeof(T) == 1) {
       ws_.max8.resize(static_cast<std::size_t>(w_));
+#if defined(__SSE2__)
+      area_argmax_u8(img_, c0, c1, ws_.top.data(), ws_.bottom.data(), ws_.max8.data(), ws_.arg.data());
+#else
       area_argmax<T, std::uint8_t>(img_, c0, c1, r0, r1, ws_.top.data(), ws_.bottom.data(),
                                    ws_.max8.data(), ws_.arg.data());
+#endif
       for (int c = c0; c <= c1; ++c)
         if (ws_.top[c] <= ws_.bottom[c]) evaluate(c, ws_.max8[c]);
     } else {
@@ -425,7 +522,7 @@ class Run {
   void link() {
     auto& d = res_.diagnostics;
     const int n = static_cast<int>(ws_.pc.size());
-    split_peaks(ws_.pc.data(), ws_.pr.data(), n, p_.link_epsilon_px, p_.link_knot_spacing, ws_.spans);
+    split_peaks(ws_.pc.data(), ws_.pr.data(), n, p_.link_epsilon_px, p_.link_knot_spacing, ws_.spans, ws_.split);
     const int ns = static_cast<int>(ws_.spans.size());
     d.splines_found = ns;
     ws_.keep.assign(static_cast<std::size_t>(ns), 0);
@@ -565,9 +662,11 @@ class Run {
       // Knots must be strictly increasing (they are: columns are sorted and distinct).
       if (!ws_.spline.fit(ws_.kx, ws_.ky)) continue;
       bool any = false;
+      std::size_t interval = 0;
       for (int c = mc[j] + 1; c < mc[j + 1]; ++c) {
         if (res_.points[c].state != PointState::kNone) continue;
-        res_.points[c] = {static_cast<float>(ws_.spline(c)), PointState::kFilled, PointRegion::kSurface};
+        res_.points[c] = {static_cast<float>(ws_.spline.at_increasing(c, interval)), PointState::kFilled,
+                          PointRegion::kSurface};
         ++d.columns_filled;
         any = true;
       }

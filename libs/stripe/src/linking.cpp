@@ -36,8 +36,9 @@ int farthest_peak(const int* cols, const float* rows, int lo, int hi, int knot_s
   max_dev = -1.0;
   sum_sq = 0.0;
   int arg = lo;
+  std::size_t interval = 0;  // the peaks are in column order
   for (int i = lo; i <= hi; ++i) {
-    const double d = std::abs(static_cast<double>(rows[i]) - spline(cols[i]));
+    const double d = std::abs(static_cast<double>(rows[i]) - spline.at_increasing(cols[i], interval));
     sum_sq += d * d;
     if (d > max_dev) {
       max_dev = d;
@@ -51,13 +52,21 @@ int farthest_peak(const int* cols, const float* rows, int lo, int hi, int knot_s
 
 void split_peaks(const int* cols, const float* rows, int n, double epsilon_px, int knot_spacing,
                  std::vector<PeakSpan>& spans) {
+  SplitWorkspace ws;
+  split_peaks(cols, rows, n, epsilon_px, knot_spacing, spans, ws);
+}
+
+void split_peaks(const int* cols, const float* rows, int n, double epsilon_px, int knot_spacing,
+                 std::vector<PeakSpan>& spans, SplitWorkspace& ws) {
   spans.clear();
   if (n <= 0) return;
   knot_spacing = std::max(knot_spacing, 1);
-  std::vector<double> kx, ky;
-  AkimaSpline spline;
+  auto& kx = ws.kx;
+  auto& ky = ws.ky;
+  auto& spline = ws.spline;
   // Depth-first on an explicit stack, right half pushed first so that spans come out in order.
-  std::vector<std::pair<int, int>> stack;
+  auto& stack = ws.stack;
+  stack.clear();
   stack.emplace_back(0, n - 1);
   while (!stack.empty()) {
     const auto [lo, hi] = stack.back();

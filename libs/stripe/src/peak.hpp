@@ -41,7 +41,8 @@ struct Peak {
 };
 
 /// Evaluates the peak of column `col` whose maximum `peak_value` is at row `arg`: background,
-/// significance, refined centre of mass. Reads rows [arg - outer, arg + outer] (clipped).
+/// significance, refined centre of mass. Reads rows [arg - outer, arg + outer] (clipped), each
+/// once, into a local buffer: the column is strided in memory, so every row is a cache line.
 template <typename T>
 Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, const PeakConfig& cfg,
                    long long& pixels_read) {
@@ -56,29 +57,49 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
     while (end + 1 < rows && end - arg < 2 * cfg.outer && px(end + 1) >= peak_value) ++end;
     arg = (arg + end) / 2;
   }
-
-  // Background: the two sides of the maximum, outside the centre-of-mass window (integer sums).
-  using Acc = std::conditional_t<sizeof(T) == 1, std::uint32_t, std::uint64_t>;
+  const int w = cfg.half_window;
+  // Rows [arg - reach, arg + reach] hold the background rows and every row a refined window can
+  // touch (a refined window stays within w + 1 of arg, see below). Rows outside the image are 0,
+  // below any background, so they weigh nothing in the centre of mass.
+  constexpr int kMaxReach = 256 + 3;
+  const int reach = std::max(cfg.outer, w + 3);
+  const int first = arg - reach;
+  std::int32_t buf[2 * kMaxReach + 1];
+  const int lo_in = std::max(0, first), hi_in = std::min(rows - 1, arg + reach);
+  if (lo_in > first || hi_in < arg + reach) std::fill(buf, buf + 2 * reach + 1, 0);
+  // One pass down the column: background rows summed as they are copied (integer sums; 32 bits
+  // hold them for 8-bit pixels).
+  using Acc = std::conditional_t<sizeof(T) == 1, std::int32_t, std::int64_t>;
   Acc sum_a = 0, sum_b = 0, sq = 0;
-  int n_a = 0, n_b = 0;
-  const int a0 = std::max(0, arg - cfg.outer), a1 = arg - cfg.half_window - 1;
-  for (int r = a0; r <= a1; ++r) {
-    const Acc v = px(r);
-    sum_a += v;
-    sq += v * v;
+  const int a0 = std::max(0, arg - cfg.outer), a1 = arg - w - 1;
+  const int b0 = arg + w + 1, b1 = std::min(rows - 1, arg + cfg.outer);
+  {
+    const T* p = base + static_cast<std::size_t>(lo_in) * step;
+    std::int32_t* q = buf + (lo_in - first);
+    int r = lo_in;
+    for (; r < a0; ++r, p += step) *q++ = static_cast<std::int32_t>(*p);
+    for (; r <= a1; ++r, p += step) {
+      const Acc v = *p;
+      *q++ = static_cast<std::int32_t>(v);
+      sum_a += v;
+      sq += v * v;
+    }
+    for (; r < b0 && r <= hi_in; ++r, p += step) *q++ = static_cast<std::int32_t>(*p);
+    for (; r <= b1; ++r, p += step) {
+      const Acc v = *p;
+      *q++ = static_cast<std::int32_t>(v);
+      sum_b += v;
+      sq += v * v;
+    }
+    for (; r <= hi_in; ++r, p += step) *q++ = static_cast<std::int32_t>(*p);
   }
-  n_a = std::max(0, a1 - a0 + 1);
-  const int b0 = arg + cfg.half_window + 1, b1 = std::min(rows - 1, arg + cfg.outer);
-  for (int r = b0; r <= b1; ++r) {
-    const Acc v = px(r);
-    sum_b += v;
-    sq += v * v;
-  }
-  n_b = std::max(0, b1 - b0 + 1);
+  const int n_a = std::max(0, a1 - a0 + 1);
+  const int n_b = std::max(0, b1 - b0 + 1);
   pixels_read += n_a + n_b;
   const int n = n_a + n_b;
   if (n == 0) return out;
-  const double bg = static_cast<double>(sum_a + sum_b) / n;
+  const Acc sum = sum_a + sum_b;
+  const double bg = static_cast<double>(sum) / n;
   const double contrast = peak_value - bg;
   out.contrast = static_cast<float>(contrast);
   if (contrast < cfg.min_contrast || contrast <= 0.0) return out;
@@ -93,34 +114,33 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
   }
 
   // Centre of mass of (I - background)+ in the window, then re-centred windows of the same
-  // length 2w+1 with fractional end pixels. The rows that any window can touch are read once.
-  const int w = cfg.half_window;
+  // length 2w+1 with fractional end pixels. Prefix sums of the clipped, background-subtracted
+  // values and of value * index make any window (integer or fractional) O(1): s0[k] = sum of
+  // v[0..k-1]. The values are kept as n * (I - background), exact integers (n cancels).
   constexpr int kMaxSpan = 2 * 32 + 7;
-  const int lo_row = arg - w - 3;  // a refined window stays within w + 1 of arg (see below)
+  const int lo_row = arg - w - 3;
   const int span = 2 * w + 7;
-  // Prefix sums of the clipped, background-subtracted values and of value * index, so that any
-  // window (integer or fractional) costs O(1): s0[k] = sum of v[0..k-1].
-  double v[kMaxSpan], s0[kMaxSpan + 1], s1[kMaxSpan + 1];
-  s0[0] = s1[0] = 0.0;
-  const bool inside = lo_row >= 0 && lo_row + span <= rows;
+  Acc v[kMaxSpan], s0[kMaxSpan + 1], s1[kMaxSpan + 1];
+  s0[0] = s1[0] = 0;
+  const std::int32_t* src = buf + (lo_row - first);
   for (int k = 0; k < span; ++k) {
-    const int r = lo_row + k;
-    const double x = (inside || (r >= 0 && r < rows)) ? static_cast<double>(px(r)) - bg : 0.0;
-    v[k] = x > 0.0 ? x : 0.0;
+    const Acc x = static_cast<Acc>(src[k]) * n - sum;
+    v[k] = x > 0 ? x : 0;
     s0[k + 1] = s0[k] + v[k];
     s1[k + 1] = s1[k] + v[k] * k;
   }
   pixels_read += 2 * w + 1;
-  double den = s0[2 * w + 4] - s0[3];
+  double den = static_cast<double>(s0[2 * w + 4] - s0[3]);
   if (den <= 0.0) return out;
-  double y = (s1[2 * w + 4] - s1[3]) / den;  // in window coordinates (row = lo_row + y)
+  double y = static_cast<double>(s1[2 * w + 4] - s1[3]) / den;  // in window coordinates (row = lo_row + y)
   for (int it = 0; it < cfg.refine_iterations; ++it) {
     if (y < w + 1.0 || y > span - w - 2.0) break;  // would leave the rows read
     const double lo = y - w - 0.5, hi = y + w + 0.5;
     const int k0 = static_cast<int>(lo + 0.5), k1 = static_cast<int>(hi + 0.5);  // lo > 0
     const double f0 = (k0 + 0.5) - lo, f1 = hi - (k1 - 0.5);
-    const double num = f0 * v[k0] * k0 + f1 * v[k1] * k1 + (s1[k1] - s1[k0 + 1]);
-    den = f0 * v[k0] + f1 * v[k1] + (s0[k1] - s0[k0 + 1]);
+    const double v0 = static_cast<double>(v[k0]), v1 = static_cast<double>(v[k1]);
+    const double num = f0 * v0 * k0 + f1 * v1 * k1 + static_cast<double>(s1[k1] - s1[k0 + 1]);
+    den = f0 * v0 + f1 * v1 + static_cast<double>(s0[k1] - s0[k0 + 1]);
     if (den <= 0.0) break;
     const double y_new = num / den;
     const bool done = std::abs(y_new - y) < 1e-3;

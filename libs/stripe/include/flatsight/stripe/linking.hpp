@@ -1,7 +1,10 @@
 // Split stage of the peak linking (reference paper 4.2.2, first stage), exposed for testing.
 #pragma once
 
+#include <utility>
 #include <vector>
+
+#include "flatsight/stripe/akima.hpp"
 
 namespace flatsight::stripe {
 
@@ -22,5 +25,17 @@ struct PeakSpan {
 /// column order to `spans` (cleared first). Cost O(n log n) for typical input.
 void split_peaks(const int* cols, const float* rows, int n, double epsilon_px, int knot_spacing,
                  std::vector<PeakSpan>& spans);
+
+/// Scratch memory of split_peaks(), kept between calls so that a warmed-up extractor allocates
+/// nothing per frame.
+struct SplitWorkspace {
+  std::vector<double> kx, ky;
+  AkimaSpline spline;
+  std::vector<std::pair<int, int>> stack;
+};
+
+/// split_peaks() with caller-owned scratch memory; same result.
+void split_peaks(const int* cols, const float* rows, int n, double epsilon_px, int knot_spacing,
+                 std::vector<PeakSpan>& spans, SplitWorkspace& ws);
 
 }  // namespace flatsight::stripe

@@ -727,23 +727,25 @@ class Run {
       int i1 = i0;
       while (i1 + 1 < n && same_piece(sc[i1], sc[i1 + 1])) ++i1;
       const int cf = sc[i0], cl = sc[i1];
-      int lo = i0, hi = i0;  // window [lo, hi] of measured points
       for (int i = i0; i <= i1; ++i) {
         const int c = sc[i];
         const int h = std::min({H, c - cf, cl - c});
-        while (sc[lo] < c - h) ++lo;
-        if (hi < i) hi = i;
-        while (hi + 1 <= i1 && sc[hi + 1] <= c + h) ++hi;
-        while (sc[hi] > c + h) --hi;
         if (h < 2) {
           sm[i] = sy[i];
-        } else if (hi - lo == 2 * h) {
-          // Every column of the window measured: the Savitzky-Golay filter.
+        } else if (i - h >= i0 && i + h <= i1 && sc[i - h] == c - h && sc[i + h] == c + h) {
+          // Every column of the window measured: the Savitzky-Golay filter (symmetric).
           const double* g = ws_.sg.data() + static_cast<std::size_t>(h * len) + h;
-          double v = 0.0;
-          for (int k = -h; k <= h; ++k) v += g[k] * sy[i + k];
-          sm[i] = v;
+          double v0 = g[0] * sy[i], v1 = 0.0;
+          for (int k = 1; k < h; k += 2) {
+            v0 += g[k] * (sy[i - k] + sy[i + k]);
+            v1 += g[k + 1] * (sy[i - k - 1] + sy[i + k + 1]);
+          }
+          if (h % 2 == 1) v0 += g[h] * (sy[i - h] + sy[i + h]);
+          sm[i] = v0 + v1;
         } else {
+          // Some columns of the window not measured (filled or in a gap): the measured ones.
+          const int lo = static_cast<int>(std::lower_bound(sc + i0, sc + i, c - h) - sc);
+          const int hi = static_cast<int>(std::upper_bound(sc + i, sc + i1 + 1, c + h) - sc) - 1;
           sm[i] = local_quadratic(sc, sy, lo, hi, c, sy[i]);
         }
       }

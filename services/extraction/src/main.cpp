@@ -22,6 +22,10 @@
 
 namespace {
 
+// The goal of issue 5: a frame received to its profile published within 1 ms. Profiles slower
+// than that are counted over the whole run, beside the windowed percentiles of health.
+constexpr double kLatencyGoalUs = 1000.0;
+
 struct Settings {
   std::string calibration;
   std::string stripe_params;
@@ -108,7 +112,7 @@ int main(int argc, char** argv) {
     fs::dds::Writer<fs::idl::StripProfilePubSubType> profiles_out(*participant,
                                                                   fs::dds::kStripProfilesTopic);
     // Counters written by the worker and read by the health thread.
-    std::atomic<std::uint64_t> published{0}, bad_frames{0}, no_strip{0}, rejected{0};
+    std::atomic<std::uint64_t> published{0}, bad_frames{0}, no_strip{0}, rejected{0}, late{0};
     constexpr int kDefects = static_cast<int>(fs::extraction::FrameDefect::kSaturated) + 1;
     std::array<std::atomic<std::uint64_t>, kDefects> defects{};
     health.on_report([&](fs::dds::HealthPublisher& h) {
@@ -118,6 +122,7 @@ int main(int argc, char** argv) {
       h.set_counter("frames_unusable", bad_frames.load());
       h.set_counter("frames_without_strip", no_strip.load());
       h.set_counter("frames_rejected", rejected.load());
+      h.set_counter("profiles_over_1ms", late.load());
       // The health type carries p50/p99 only; the maxima over the same window go as counters.
       h.set_counter("processing_max_us", static_cast<std::uint64_t>(std::llround(h.processing().summary().max_us)));
       h.set_counter("latency_max_us", static_cast<std::uint64_t>(std::llround(h.latency().summary().max_us)));
@@ -147,9 +152,13 @@ int main(int argc, char** argv) {
       if (defect != fs::extraction::FrameDefect::kNone) {
         ++bad_frames;
         ++defects[static_cast<std::size_t>(defect)];
+        frames.recycle(std::move(*item));
         continue;
       }
-      if (!processor.process(image, item->sample.seq(), item->sample.stamp_ns(), profile)) {
+      const bool processed = processor.process(image, item->sample.seq(), item->sample.stamp_ns(), profile);
+      const auto received_ns = item->received_ns;
+      frames.recycle(std::move(*item));  // the image is not used past this point
+      if (!processed) {
         ++bad_frames;
         ++rejected;
         continue;
@@ -161,7 +170,9 @@ int main(int argc, char** argv) {
       profiles_out.write(sample);
       ++published;
       health.processing().record_us((done_ns - start_ns) / 1000.0);
-      health.latency().record_us((fs::common::monotonic_ns() - item->received_ns) / 1000.0);
+      const double latency_us = (fs::common::monotonic_ns() - received_ns) / 1000.0;
+      health.latency().record_us(latency_us);
+      if (latency_us > kLatencyGoalUs) ++late;
     }
     health.on_report(nullptr);  // what it reads is destroyed before the publisher
     frames.close();

@@ -11,10 +11,12 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "flatsight/common/bounded_queue.hpp"
 #include "flatsight/common/clock.hpp"
@@ -118,6 +120,10 @@ class Reader {
   std::optional<Received<Sample>> pop_for(std::chrono::duration<Rep, Period> timeout) {
     return listener_.queue.pop_for(timeout);
   }
+  /// Hands a popped sample back once done with it: the next sample is taken into its storage.
+  /// Optional; for large samples (frames) it saves an allocation, its page faults and the zeroing
+  /// of the pixel sequence on every sample. At most the queue's capacity is kept.
+  void recycle(Received<Sample>&& item) { listener_.recycle(std::move(item)); }
   /// Stops queueing; waiting workers wake up.
   void close() { listener_.queue.close(); }
 
@@ -138,15 +144,22 @@ class Reader {
 
  private:
   struct Listener : eprosima::fastdds::dds::DataReaderListener {
-    Listener(std::size_t capacity, common::OverflowPolicy policy) : queue(capacity, policy) {}
+    Listener(std::size_t capacity, common::OverflowPolicy policy)
+        : queue(capacity, policy), max_spares(capacity) {}
     void on_data_available(eprosima::fastdds::dds::DataReader* reader) override {
       // Runs on a DDS thread: take, stamp, queue; nothing else, and nothing may throw.
       try {
         eprosima::fastdds::dds::SampleInfo info;
         while (true) {
-          Received<Sample> item;
-          if (reader->take_next_sample(&item.sample, &info) != ReturnCode_t::RETCODE_OK) break;
-          if (!info.valid_data) continue;
+          Received<Sample> item = spare();
+          if (reader->take_next_sample(&item.sample, &info) != ReturnCode_t::RETCODE_OK) {
+            recycle(std::move(item));
+            break;
+          }
+          if (!info.valid_data) {
+            recycle(std::move(item));
+            continue;
+          }
           item.received_ns = common::monotonic_ns();
           queue.push(std::move(item));
         }
@@ -162,7 +175,21 @@ class Reader {
                         const eprosima::fastdds::dds::SampleLostStatus& s) override {
       lost.fetch_add(static_cast<std::uint64_t>(s.total_count_change));
     }
+    Received<Sample> spare() {
+      std::lock_guard lock(spares_mutex);
+      if (spares.empty()) return {};
+      Received<Sample> item = std::move(spares.back());
+      spares.pop_back();
+      return item;
+    }
+    void recycle(Received<Sample>&& item) {
+      std::lock_guard lock(spares_mutex);
+      if (spares.size() < max_spares) spares.push_back(std::move(item));
+    }
     common::BoundedQueue<Received<Sample>> queue;
+    std::mutex spares_mutex;
+    std::vector<Received<Sample>> spares;
+    const std::size_t max_spares;
     std::atomic<int> matched{0};
     std::atomic<std::uint64_t> lost{0};
   };

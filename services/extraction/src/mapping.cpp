@@ -6,6 +6,29 @@
 
 namespace flatsight::extraction {
 
+namespace {
+// Pixels at or above `white` in every 8th row. It runs on every frame ahead of the extraction:
+// blocks of a fixed length, which the compiler vectorises at -O2 (a loop of unknown length it
+// leaves scalar, about 80 us per 1280x1024 frame).
+template <typename Pixel>
+std::size_t count_saturated(const cv::Mat& image, unsigned white) {
+  constexpr int kBlock = 64;
+  const auto w = static_cast<Pixel>(white);
+  std::size_t saturated = 0;
+  for (int r = 0; r < image.rows; r += 8) {
+    const Pixel* row = image.ptr<Pixel>(r);
+    int c = 0;
+    for (; c + kBlock <= image.cols; c += kBlock) {
+      unsigned in_block = 0;
+      for (int k = 0; k < kBlock; ++k) in_block += row[c + k] >= w ? 1u : 0u;
+      saturated += in_block;
+    }
+    for (; c < image.cols; ++c) saturated += row[c] >= w ? 1u : 0u;
+  }
+  return saturated;
+}
+}  // namespace
+
 const char* to_string(FrameDefect d) {
   switch (d) {
     case FrameDefect::kNone: return "ok";
@@ -60,14 +83,9 @@ FrameDefect decode_frame(const idl::Frame& frame, int expected_width, int expect
   // A frame blinded by light (steam lit by the sun, a flash) cannot hold a stripe. Every 8th row
   // is enough to tell, and keeps the check far below the extraction's cost.
   const unsigned white = (1u << frame.bits_per_pixel()) - 1u;
-  std::size_t seen = 0, saturated = 0;
-  for (int r = 0; r < image.rows; r += 8) {
-    for (int c = 0; c < image.cols; ++c) {
-      const unsigned v = type == CV_8UC1 ? image.ptr<std::uint8_t>(r)[c] : image.ptr<std::uint16_t>(r)[c];
-      saturated += v >= white ? 1 : 0;
-    }
-    seen += static_cast<std::size_t>(image.cols);
-  }
+  const std::size_t seen = static_cast<std::size_t>((image.rows + 7) / 8) * static_cast<std::size_t>(image.cols);
+  const std::size_t saturated = type == CV_8UC1 ? count_saturated<std::uint8_t>(image, white)
+                                                : count_saturated<std::uint16_t>(image, white);
   if (static_cast<double>(saturated) > kMaxSaturatedFraction * static_cast<double>(seen)) {
     return FrameDefect::kSaturated;
   }

@@ -7,7 +7,10 @@
 // (flatsight/health), the end-to-end frame written -> profile received latency seen here, the
 // achieved rate, whether frames travel through Fast DDS data sharing, and the memcpy of one frame
 // in the same run as the reference of the ratios.
+#include <sched.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -56,6 +59,7 @@ struct Options {
   int domain = -1;
   std::string out;
   std::string work_dir;
+  int rt_priority = 0;
 };
 
 std::string read_text(const std::string& path) {
@@ -179,6 +183,10 @@ int main(int argc, char** argv) {
   app.add_option("--dds-profiles", opt.profiles, "Fast DDS XML profiles of both ends")->check(CLI::ExistingFile);
   app.add_option("--domain", opt.domain, "DDS domain (default: 100 + pid % 100)");
   app.add_option("--out", opt.out, "write the JSON report here (default: stdout)");
+  app.add_option("--rt-priority", opt.rt_priority,
+                 "run the service (through chrt) and this publisher with SCHED_FIFO at this priority, "
+                 "as a deployment would (systemd CPUSchedulingPolicy=fifo); 0: normal scheduling")
+      ->check(CLI::Range(0, 99));
   app.add_option("--work-dir", opt.work_dir, "where the service configuration goes (default: a new /tmp dir)");
   CLI11_PARSE(app, argc, argv);
   if (opt.domain < 0) opt.domain = fs::testing::test_domain();
@@ -205,8 +213,21 @@ int main(int argc, char** argv) {
   }
   const double memcpy_before_us = memcpy_frame_us(frames);
 
-  fs::testing::Process service({opt.service, "--config", opt.work_dir + "/extraction.yaml", "--domain",
-                                std::to_string(opt.domain), "--dds-profiles", opt.profiles});
+  std::vector<std::string> service_argv{opt.service, "--config", opt.work_dir + "/extraction.yaml",
+                                        "--domain", std::to_string(opt.domain), "--dds-profiles", opt.profiles};
+  if (opt.rt_priority > 0) {
+    // The camera's steady rate: the publisher (and the DDS threads created after this) must not
+    // wait for a core either.
+    sched_param param{};
+    param.sched_priority = opt.rt_priority;
+    if (sched_setscheduler(0, SCHED_FIFO, &param) != 0) {
+      std::fprintf(stderr, "bench_extraction_service: --rt-priority %d: SCHED_FIFO refused (%s)\n",
+                   opt.rt_priority, std::strerror(errno));
+      return 2;
+    }
+    service_argv.insert(service_argv.begin(), {"/usr/bin/chrt", "-f", std::to_string(opt.rt_priority)});
+  }
+  fs::testing::Process service(service_argv);
   fs::dds::ParticipantOptions popt;
   popt.domain = opt.domain;
   popt.profiles_file = opt.profiles;
@@ -276,12 +297,13 @@ int main(int argc, char** argv) {
     const auto period = std::chrono::nanoseconds(std::llround(1e9 / opt.rate_hz));
     auto next = std::chrono::steady_clock::now() + std::chrono::milliseconds(50);
     std::int64_t measured_start_ns = 0;
-    double late_max_us = 0.0;
+    std::vector<double> late_us;  // wake-up latency of the publisher: the machine's jitter
+    late_us.reserve(total);
     json shm_during;
     for (std::uint64_t seq = 0; seq < total; ++seq) {
       std::this_thread::sleep_until(next);
       const auto now = std::chrono::steady_clock::now();
-      late_max_us = std::max(late_max_us, std::chrono::duration<double, std::micro>(now - next).count());
+      late_us.push_back(std::chrono::duration<double, std::micro>(now - next).count());
       auto& frame = frames[seq % frames.size()];
       frame.seq(seq);
       frame.stamp_ns(fs::common::monotonic_ns());
@@ -299,6 +321,8 @@ int main(int argc, char** argv) {
     const double memcpy_after_us = memcpy_frame_us(frames);
 
     // Frames of the measured run without a profile.
+    std::uint64_t warmup_lost = 0;
+    for (std::uint64_t s = 0; s < first_measured; ++s) warmup_lost += e2e_ns[s] < 0 ? 1 : 0;
     std::vector<double> e2e_us;
     std::vector<std::uint64_t> lost;
     for (std::uint64_t s = first_measured; s < total; ++s) {
@@ -312,6 +336,10 @@ int main(int argc, char** argv) {
     // lies wholly in the measured run.
     const double window_s = 1024.0 / opt.rate_hz;
     const fs::idl::Health* last = nullptr;
+    const fs::idl::Health* at_start = nullptr;  // the last report before the measured run
+    for (const auto& r : reports) {
+      if (r.stamp_ns() <= measured_start_ns) at_start = &r;
+    }
     double worst_p99 = 0.0, worst_max = 0.0;
     int full_windows = 0;
     for (const auto& r : reports) {
@@ -341,6 +369,18 @@ int main(int argc, char** argv) {
                       {"window_frames", 1024}};
     }
     if (final_report != nullptr) {
+      // The service's own drop counter over the measured run (to the report before it started).
+      // Exact over the run (from the report before it started, so up to a second of warm-up).
+      const auto published = counter(*final_report, "profiles_published") -
+                             (at_start != nullptr ? counter(*at_start, "profiles_published") : 0);
+      const auto over = counter(*final_report, "profiles_over_1ms") -
+                        (at_start != nullptr ? counter(*at_start, "profiles_over_1ms") : 0);
+      service_json["profiles_in_run"] = published;
+      service_json["profiles_over_1ms_in_run"] = over;
+      service_json["fraction_over_1ms"] = published > 0 ? static_cast<double>(over) / static_cast<double>(published) : 0.0;
+      service_json["frames_dropped_in_run"] =
+          counter(*final_report, "frames_dropped") -
+          (at_start != nullptr ? counter(*at_start, "frames_dropped") : 0);
       for (std::size_t i = 0; i < final_report->counter_names().size(); ++i) {
         service_json["counters"][final_report->counter_names()[i].to_string()] =
             final_report->counter_values()[i];
@@ -363,16 +403,18 @@ int main(int argc, char** argv) {
         {"seconds", opt.seconds},
         {"warmup_s", opt.warmup_s},
         {"queue_depth", opt.queue_depth},
+        {"rt_priority", opt.rt_priority},
         {"domain", opt.domain},
         {"frames_sent", measured},
         {"profiles_received", measured - lost.size()},
         {"frames_lost", lost.size()},
         {"lost_seqs_first", std::vector<std::uint64_t>(lost.begin(), lost.begin() + std::min<std::size_t>(lost.size(), 20))},
+        {"warmup_frames_lost", warmup_lost},
         {"profiles_received_total", profiles_received},
         {"profiles_duplicated", duplicates},
         {"profiles_unknown_seq", unknown},
         {"achieved_rate_hz", span_s > 0 ? static_cast<double>(measured - 1) / span_s : 0.0},
-        {"send_late_max_us", late_max_us},
+        {"publisher_wakeup_late_us", percentiles(late_us)},
         {"service", service_json},
         {"service_processing_us", percentiles(processing_us)},
         {"end_to_end_us", e2e},
@@ -386,7 +428,7 @@ int main(int argc, char** argv) {
         {"load_average_start", load_start},
         {"load_average_end", load_end},
         {"goal", {{"service_latency_p99_us_max", 1000},
-                  {"met", last != nullptr && service_p99 <= 1000.0 && lost.empty()}}}};
+                  {"met", service_json.value("fraction_over_1ms", 1.0) <= 0.01 && lost.empty()}}}};
   }
   participant.reset();
   service.signal(SIGTERM);

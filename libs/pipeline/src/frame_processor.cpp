@@ -88,7 +88,8 @@ bool FrameProcessor::process(const cv::Mat& image, std::uint64_t seq, std::int64
         measured ? tracker_.update(out.x_mm[static_cast<std::size_t>(first)],
                                    out.x_mm[static_cast<std::size_t>(last)], true)
                  : tracker_.update(0.0, 0.0, false);
-    out.strip_present = track.valid && track.missing_frames == 0;
+    // A frame whose edges the tracker set aside (a one-frame jump) keeps the tracked edges.
+    out.strip_present = measured && track.valid;
     out.left_edge_mm = static_cast<float>(track.left);
     out.right_edge_mm = static_cast<float>(track.right);
     if (measured) {

@@ -1,5 +1,6 @@
 #include "flatsight/stripe/tracker.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -14,6 +15,11 @@ bool EdgeTrackerParams::validate(std::string* error) const {
   if (!(max_step > 0.0) || !std::isfinite(max_step)) return fail("max_step: expected a positive number");
   if (outlier_frames < 1) return fail("outlier_frames: expected an integer >= 1");
   if (max_missing_frames < 0) return fail("max_missing_frames: expected an integer >= 0");
+  if (!(width_tolerance > 0.0) || !std::isfinite(width_tolerance))
+    return fail("width_tolerance: expected a positive number");
+  if (width_frames < 1) return fail("width_frames: expected an integer >= 1");
+  if (!(width_quantile >= 0.5 && width_quantile <= 1.0))
+    return fail("width_quantile: expected a number in [0.5, 1]");
   return true;
 }
 
@@ -22,32 +28,65 @@ EdgeTracker::EdgeTracker(EdgeTrackerParams params) : params_(params) {}
 void EdgeTracker::reset() {
   state_ = TrackedEdges{};
   start_centre_ = 0.0;
+  tracked_width_ = 0.0;
+  widths_.clear();
   outliers_ = 0;
 }
 
 const TrackedEdges& EdgeTracker::update(double left, double right, bool valid) {
   state_.measured = false;
+  state_.edges_used = 0;
   if (!valid || !std::isfinite(left) || !std::isfinite(right) || right <= left) {
     if (++state_.missing_frames > params_.max_missing_frames) state_.valid = false;
     return state_;
   }
+  const double width = right - left;
+  if (!state_.valid) widths_.clear();
+  widths_.push_back(width);
+  while (static_cast<int>(widths_.size()) > params_.width_frames) widths_.pop_front();
+  sorted_.assign(widths_.begin(), widths_.end());
+  const auto k = static_cast<std::ptrdiff_t>(
+      std::lround(params_.width_quantile * static_cast<double>(sorted_.size() - 1)));
+  std::nth_element(sorted_.begin(), sorted_.begin() + k, sorted_.end());
+  const double quantile_width = sorted_[static_cast<std::size_t>(k)];
   if (!state_.valid) {
     state_.valid = true;
     state_.left = left;
     state_.right = right;
+    tracked_width_ = width;
     start_centre_ = 0.5 * (left + right);
     outliers_ = 0;
+    state_.edges_used = 2;
   } else {
-    const bool jump = std::abs(left - state_.left) > params_.max_step ||
-                      std::abs(right - state_.right) > params_.max_step;
+    tracked_width_ += params_.smoothing * (quantile_width - tracked_width_);
+    // Both edges when the frame is as wide as the track; else the edge nearer its track.
+    const bool both = std::abs(width - tracked_width_) <= params_.width_tolerance;
+    const double dl = left - state_.left;
+    const double dr = right - state_.right;
+    const bool use_left = std::abs(dl) <= std::abs(dr);
+    const double step = both ? std::abs(0.5 * (dl + dr)) : std::abs(use_left ? dl : dr);
+    const double limit = both ? params_.max_step : std::min(params_.max_step, params_.width_tolerance);
+    const bool jump = step > limit;
     if (jump && ++outliers_ < params_.outlier_frames) {
       ++state_.missing_frames;
       if (state_.missing_frames > params_.max_missing_frames) state_.valid = false;
       return state_;
     }
     const double a = jump ? 1.0 : params_.smoothing;
-    state_.left += a * (left - state_.left);
-    state_.right += a * (right - state_.right);
+    if (both) {
+      const double centre = 0.5 * (state_.left + state_.right) + a * 0.5 * (dl + dr);
+      state_.left = centre - 0.5 * tracked_width_;
+      state_.right = centre + 0.5 * tracked_width_;
+      state_.edges_used = 2;
+    } else if (use_left) {
+      state_.left += a * dl;
+      state_.right = state_.left + tracked_width_;
+      state_.edges_used = 1;
+    } else {
+      state_.right += a * dr;
+      state_.left = state_.right - tracked_width_;
+      state_.edges_used = 1;
+    }
     outliers_ = 0;
   }
   state_.measured = true;

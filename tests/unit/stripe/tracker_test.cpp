@@ -1,6 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "flatsight/stripe/extractor.hpp"
@@ -46,8 +47,13 @@ TEST_CASE("the edge tracker ignores a one-frame outlier and follows a persistent
   t.update(100, 900, true);
   t.update(100, 900, true);
   const TrackedEdges& e = t.update(400, 900, true);  // the left stripe end was lost in this frame
-  CHECK_FALSE(e.measured);
+  CHECK(e.edges_used == 1);                          // only the right edge was used
   CHECK(e.left == Approx(100.0));
+  CHECK(e.width == Approx(800.0));
+  // Both ends jump together by more than max_step: a one-frame outlier.
+  const TrackedEdges& j = t.update(300, 1100, true);
+  CHECK_FALSE(j.measured);
+  CHECK(j.left == Approx(100.0));
   t.update(100, 900, true);
   for (int k = 0; k < 3; ++k) t.update(150, 950, true);  // the strip really moved by 50
   CHECK(t.edges().left == Approx(150.0).margin(1e-9));
@@ -59,4 +65,31 @@ TEST_CASE("the edge tracker ignores a one-frame outlier and follows a persistent
   std::string why;
   CHECK_FALSE(EdgeTrackerParams{0.0, 1.0, 1, 1}.validate(&why));
   CHECK(why.find("smoothing") != std::string::npos);
+}
+
+TEST_CASE("a frame that lost a stripe end keeps the strip's width and the good edge", "[stripe][tracker]") {
+  // In a wave trough the strip edge lies at roll level and the stripe end is found inside the
+  // strip; a laser gap at the edge does the same. Units: mm.
+  EdgeTracker t(EdgeTrackerParams{0.5, 40.0, 3, 10, 10.0});
+  for (int k = 0; k < 30; ++k) t.update(-750.0, 750.0, true);
+  // Every other frame loses 30 to 90 mm of the right end, and the strip drifts 0.5 mm per frame.
+  double drift = 0.0;
+  for (int k = 0; k < 60; ++k) {
+    drift += 0.5;
+    const double lost = k % 2 == 0 ? 30.0 + k : 0.0;
+    const TrackedEdges& e = t.update(-750.0 + drift, 750.0 + drift - lost, true);
+    REQUIRE(e.measured);
+    CHECK(e.edges_used == (lost > 0.0 ? 1 : 2));
+    // Smoothing 0.5 lags a 0.5 mm/frame drift by 0.5 mm.
+    CHECK(e.left == Approx(-750.0 + drift).margin(1.0));
+    CHECK(e.right == Approx(750.0 + drift).margin(1.0));
+    CHECK(e.width == Approx(1500.0).margin(0.5));
+  }
+  // A stray point beyond the right edge: the left edge is used.
+  const TrackedEdges& e = t.update(-750.0 + drift, 800.0 + drift, true);
+  CHECK(e.edges_used == 1);
+  CHECK(e.right == Approx(750.0 + drift).margin(1.0));
+  std::string why;
+  CHECK_FALSE(EdgeTrackerParams{0.5, 40.0, 3, 10, 0.0}.validate(&why));
+  CHECK(why.find("width_tolerance") != std::string::npos);
 }

@@ -25,7 +25,7 @@ struct StripProfileData {
   std::vector<float> x_mm;          ///< per image column, mm across the roll path (NaN if none)
   std::vector<float> z_mm;          ///< per image column, mm above the roll path (NaN if none)
   std::vector<std::uint8_t> valid;  ///< ColumnState per column
-  bool strip_present = false;       ///< a tracked strip is under the laser line
+  bool strip_present = false;       ///< the strip's surface is in this frame and tracked
   float left_edge_mm = 0.0f;        ///< tracked edges (smoothed), meaningful if strip_present
   float right_edge_mm = 0.0f;
   float quality = 0.0f;             ///< measured columns / columns between the edges, [0, 1]
@@ -41,7 +41,7 @@ struct StripProfileData {
 /// Parameters of the intraframe chain.
 struct FrameProcessorParams {
   stripe::ExtractionParams extraction;
-  stripe::EdgeTrackerParams tracking{0.5, 40.0, 3, 10};  ///< edges in mm
+  stripe::EdgeTrackerParams tracking{0.5, 40.0, 3, 10, 10.0};  ///< edges in mm
   /// Columns of stripe on the product needed to call the strip present in a frame. >= 1.
   int min_surface_columns = 20;
   bool validate(std::string* error) const;

@@ -1,6 +1,7 @@
 // Lateral tracking of the strip edges across frames.
 #pragma once
 
+#include <deque>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,14 @@ struct EdgeTrackerParams {
   /// After this many frames in a row without edges the track is lost (valid = false) and the next
   /// measurement starts a new one.
   int max_missing_frames = 10;
+  /// The strip's width is constant along a strip. The tracked width is a high quantile of the
+  /// widths measured over the last `width_frames` frames (stripe ends are mostly lost inside the
+  /// strip: its edge at roll level in a wave trough, a laser gap at the edge). A frame whose
+  /// width differs from it by more than `width_tolerance` lost an end: only the edge that agrees
+  /// with its track within `width_tolerance` is used, the other is placed at the tracked width.
+  double width_tolerance = 10.0;
+  int width_frames = 41;
+  double width_quantile = 0.7;  ///< in [0.5, 1]
   /// Checks the fields; names the first bad one in `error`.
   [[nodiscard]] bool validate(std::string* error = nullptr) const;
 };
@@ -30,6 +39,7 @@ struct EdgeTrackerParams {
 struct TrackedEdges {
   bool valid = false;          ///< a track exists (false before the first strip, and when lost)
   bool measured = false;       ///< this frame's edges were measured and accepted
+  int edges_used = 0;          ///< 2: both edges; 1: one edge, the other from the width; 0: none
   double left = 0.0;           ///< smoothed left edge (smaller x)
   double right = 0.0;          ///< smoothed right edge
   double centre = 0.0;         ///< (left + right) / 2
@@ -39,8 +49,10 @@ struct TrackedEdges {
 };
 
 /// Follows the two edges of the strip from frame to frame, so that the fibres stay attached to
-/// the strip when it moves sideways (fibre i of N lies at left + (i + 0.5) * width / N). Small
-/// and stateful: one instance per camera stream.
+/// the strip when it moves sideways (fibre i of N lies at left + (i + 0.5) * width / N). The
+/// width is tracked apart from the centre: a stripe end can only be lost inside the strip, so
+/// frames narrower than the track use the one edge that agrees with it. Small and stateful: one
+/// instance per camera stream.
 class EdgeTracker {
  public:
   explicit EdgeTracker(EdgeTrackerParams params = {});
@@ -58,6 +70,9 @@ class EdgeTracker {
   EdgeTrackerParams params_;
   TrackedEdges state_;
   double start_centre_ = 0.0;
+  double tracked_width_ = 0.0;      // smoothed quantile of the recent widths
+  std::deque<double> widths_;       // the last width_frames measured widths
+  std::vector<double> sorted_;      // scratch for the quantile
   int outliers_ = 0;
 };
 

@@ -72,7 +72,6 @@ EmulatedRunResult run_emulated(const sim::Scenario& scenario, std::uint64_t seed
     std::int64_t last_speed_stamp = -1;
     double t = 0.0;
     bool seen_strip = false;
-    double first_strip_s = 0.0;  // strip coordinate at the first frame the integrator used
     double sum_ex = 0.0, sum_in = 0.0;
     const int limit = params.frames > 0 ? params.frames : params.max_frames;
     for (int f = 0; f < limit; ++f) {
@@ -114,23 +113,17 @@ EmulatedRunResult run_emulated(const sim::Scenario& scenario, std::uint64_t seed
     result.mean_extraction_us = result.frames > 0 ? sum_ex / result.frames : 0.0;
     result.mean_integration_us = result.frames > 0 ? sum_in / result.frames : 0.0;
 
-    // Where s = 0 of the integrator lies on the strip: the head event's stamp is the first frame
-    // integrated; the emulator knows the strip coordinate at that time.
-    for (const auto& ev : result.events) {
-      if (ev.kind == StripEventData::Kind::kHeadIn) {
-        first_strip_s = emulator.s_m(static_cast<double>(ev.stamp_ns) * 1e-9);
-        break;
-      }
-    }
-
-    // Compare each profile with the truth of the same stretch of strip, fibre by fibre at the
-    // same position from the centre line, both relative to their mean over the compared fibres.
+    // Compare each profile with the truth of the same stretch of strip -- the material that
+    // passed the laser line between the profile's start and end stamps, whose true position the
+    // emulator knows (so an error of the measured speed shows in the profile, not as a shifted
+    // comparison) -- fibre by fibre at the same position from the centre line, both relative to
+    // their mean over the compared fibres.
     const double width = scenario.strip.width_mm;
     const double margin = params.integration.layout.edge_margin_mm;
     const int n = params.integration.layout.fibre_count;
     for (const auto& prof : result.profiles) {
-      const double s0 = first_strip_s + prof.start_m;
-      const double s1 = first_strip_s + prof.end_m;
+      const double s0 = emulator.s_m(static_cast<double>(prof.start_stamp_ns) * 1e-9);
+      const double s1 = emulator.s_m(static_cast<double>(prof.end_stamp_ns) * 1e-9);
       sim::IntervalTruth tr = emulator.interval_truth(s0, s1);
       result.truths.push_back(tr);
       if (!prof.quality.usable || prof.start_m < params.skip_head_m) continue;

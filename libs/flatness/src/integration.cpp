@@ -49,6 +49,12 @@ bool IntegrationParams::validate(std::string* error) const {
   if (!(wave_floor_mm >= 0.0) || !std::isfinite(wave_floor_mm))
     return fail(error, "wave_floor_mm: expected a finite value >= 0");
   if (max_frames_per_interval < 4) return fail(error, "max_frames_per_interval: expected >= 4");
+  if (rigid_min_fibres < 2) return fail(error, "rigid_min_fibres: expected an integer >= 2");
+  if (!(rigid_match_mm > 0.0) || !std::isfinite(rigid_match_mm))
+    return fail(error, "rigid_match_mm: expected a finite value > 0");
+  if (!(rigid_max_mm > 0.0) || !std::isfinite(rigid_max_mm))
+    return fail(error, "rigid_max_mm: expected a finite value > 0");
+  if (!(rigid_gate > 0.0 && rigid_gate <= 1.0)) return fail(error, "rigid_gate: expected (0, 1]");
   return shape.validate(error);
 }
 
@@ -169,11 +175,142 @@ void wave_of_traces(const FrameWindow& w, double a, double b, double floor_mm, P
       out.wavelength_m[j] = 2.0 * (sc.last_cross[j] - sc.first_cross[j]) / static_cast<double>(sc.crossings[j] - 1);
 }
 
+// The rigid vertical motion of the whole strip over the window's rows (flutter): the mean trace
+// of the fibres that are flat over [a, b] (see IntegrationParams::rigid_motion_compensation).
+// On success `sc.corrected` holds the heights minus that trace (row-major like the window),
+// `out.rigid_*` say what was removed, and true is returned; false leaves the heights as they are.
+bool remove_rigid_motion(const FrameWindow& w, double a, double b, const IntegrationParams& params,
+                         ProfileScratch& sc, FlatnessProfile& out) {
+  const std::size_t n = static_cast<std::size_t>(w.fibre_count);
+  const std::size_t f = w.frames.size();
+  const double* h = w.heights_mm.data();
+  const std::uint8_t* v = w.valid.data();
+  // Trace variance of each fibre over the rows inside [a, b], relative to its first sample.
+  sc.trace_var.assign(n, -1.0);
+  std::size_t rows_in = 0;
+  for (std::size_t i = 0; i < f; ++i) rows_in += (w.frames[i].s_m >= a && w.frames[i].s_m <= b) ? 1 : 0;
+  if (rows_in < 4) return false;
+  sc.sum_h.assign(n, 0.0);
+  sc.sum_h2.assign(n, 0.0);
+  sc.h0.assign(n, 0.0);
+  sc.count.assign(n, 0);
+  for (std::size_t i = 0; i < f; ++i) {
+    if (!(w.frames[i].s_m >= a && w.frames[i].s_m <= b)) continue;
+    for (std::size_t j = 0; j < n; ++j) {
+      if (v[i * n + j] == 0) continue;
+      if (sc.count[j] == 0) sc.h0[j] = h[i * n + j];
+      const double d = h[i * n + j] - sc.h0[j];
+      sc.sum_h[j] += d;
+      sc.sum_h2[j] += d * d;
+      ++sc.count[j];
+    }
+  }
+  auto inside = [&](std::size_t i) { return w.frames[i].s_m >= a && w.frames[i].s_m <= b; };
+  sc.sorted_var.clear();
+  for (std::size_t j = 0; j < n; ++j) {
+    const std::uint32_t m = sc.count[j];
+    if (2 * static_cast<std::size_t>(m) < rows_in || m < 3) continue;  // too few samples to judge
+    const double mean = sc.sum_h[j] / m;
+    sc.trace_var[j] = std::max(0.0, sc.sum_h2[j] / m - mean * mean);
+    sc.sorted_var.push_back(sc.trace_var[j]);
+  }
+  const auto need = static_cast<std::size_t>(params.rigid_min_fibres);
+  if (sc.sorted_var.size() < need || n < 2) return false;
+  // Variance over [a, b] of the difference of two fibres' traces (-1: too few common samples).
+  auto diff_var = [&](std::size_t j, std::size_t k) {
+    double s1 = 0.0, s2 = 0.0, d0 = 0.0;
+    std::size_t m = 0;
+    for (std::size_t i = 0; i < f; ++i) {
+      if (!inside(i) || v[i * n + j] == 0 || v[i * n + k] == 0) continue;
+      const double d = h[i * n + j] - h[i * n + k];
+      if (m == 0) d0 = d;
+      s1 += d - d0;
+      s2 += (d - d0) * (d - d0);
+      ++m;
+    }
+    if (2 * m < rows_in || m < 3) return -1.0;
+    const double mean = s1 / static_cast<double>(m);
+    return std::max(0.0, s2 / static_cast<double>(m) - mean * mean);
+  };
+  // Flat fibres all carry the same trace, the rigid motion. The seed is the quietest fibre that a
+  // neighbour agrees with (within `rigid_match_mm`); the flat set is every fibre that agrees with
+  // the seed.
+  const double tol = params.rigid_match_mm * params.rigid_match_mm;
+  std::size_t seed = n;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (sc.trace_var[j] < 0.0 || (seed < n && sc.trace_var[j] >= sc.trace_var[seed])) continue;
+    const double left = j > 0 && sc.trace_var[j - 1] >= 0.0 ? diff_var(j, j - 1) : -1.0;
+    const double right = j + 1 < n && sc.trace_var[j + 1] >= 0.0 ? diff_var(j, j + 1) : -1.0;
+    if ((left >= 0.0 && left <= tol) || (right >= 0.0 && right <= tol)) seed = j;
+  }
+  if (seed == n) return false;
+  sc.trace_ok.assign(n, 0);
+  std::size_t quiet = 0;
+  double quiet_var = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (sc.trace_var[k] < 0.0) continue;
+    const double dv = k == seed ? 0.0 : diff_var(k, seed);
+    if (dv < 0.0 || dv > tol) continue;
+    sc.trace_ok[k] = 1;
+    quiet_var += sc.trace_var[k];
+    ++quiet;
+  }
+  if (quiet < need) return false;
+  quiet_var /= static_cast<double>(quiet);
+  // A strip that waves everywhere alike (a herringbone) has no flat part to take as reference.
+  auto high = sc.sorted_var.begin() + static_cast<std::ptrdiff_t>((sc.sorted_var.size() * 9) / 10);
+  std::nth_element(sc.sorted_var.begin(), high, sc.sorted_var.end());
+  if (!(quiet_var < params.rigid_gate * *high)) return false;
+  // Rigid motion is small; a run whose common trace is larger is a wave shared by neighbours.
+  if (!(quiet_var <= params.rigid_max_mm * params.rigid_max_mm)) return false;
+  // The flat fibres' mean trace, each fibre relative to its own mean over [a, b]; rows where no
+  // flat fibre is valid take the trace interpolated from the nearest rows that have it.
+  sc.trace.assign(f, NAN);
+  for (std::size_t i = 0; i < f; ++i) {
+    double sum = 0.0;
+    std::size_t cnt = 0;
+    for (std::size_t j = 0; j < n; ++j) {
+      if (sc.trace_ok[j] == 0 || v[i * n + j] == 0) continue;
+      sum += h[i * n + j] - sc.h0[j] - sc.sum_h[j] / sc.count[j];
+      ++cnt;
+    }
+    if (cnt > 0) sc.trace[i] = sum / static_cast<double>(cnt);
+  }
+  std::size_t last = f;
+  for (std::size_t i = 0; i < f; ++i) {
+    if (std::isnan(sc.trace[i])) continue;
+    if (last == f) {
+      for (std::size_t k = 0; k < i; ++k) sc.trace[k] = sc.trace[i];
+    } else if (i > last + 1) {
+      for (std::size_t k = last + 1; k < i; ++k) {
+        const double t = static_cast<double>(k - last) / static_cast<double>(i - last);
+        sc.trace[k] = sc.trace[last] + t * (sc.trace[i] - sc.trace[last]);
+      }
+    }
+    last = i;
+  }
+  if (last == f) return false;
+  for (std::size_t k = last + 1; k < f; ++k) sc.trace[k] = sc.trace[last];
+  sc.corrected.resize(f * n);
+  double sq = 0.0;
+  for (std::size_t i = 0; i < f; ++i) {
+    const double t = sc.trace[i];
+    const double* hr = h + i * n;
+    double* cr = sc.corrected.data() + i * n;
+    for (std::size_t j = 0; j < n; ++j) cr[j] = hr[j] - t;
+    if (w.frames[i].s_m >= a && w.frames[i].s_m <= b) sq += t * t;
+  }
+  out.rigid_motion_mm = std::sqrt(sq / static_cast<double>(rows_in));
+  out.rigid_reference_fibres = static_cast<std::uint32_t>(quiet);
+  return true;
+}
+
 }  // namespace
 
-void compute_profile(const FrameWindow& w, std::uint32_t interval, double a, double b,
+void compute_profile(const FrameWindow& window, std::uint32_t interval, double a, double b,
                      const IntegrationParams& params, ProfileScratch& scratch,
                      FlatnessProfile& out) {
+  FrameWindow w = window;  // spans only: the heights are swapped for corrected ones below
   const std::size_t n = static_cast<std::size_t>(std::max(w.fibre_count, 0));
   const std::size_t f = w.frames.size();
   out.interval = interval;
@@ -206,6 +343,11 @@ void compute_profile(const FrameWindow& w, std::uint32_t interval, double a, dou
     out.shape_coefficients.assign(static_cast<std::size_t>(params.shape.polynomial_degree), 0.0);
     out.zone_iunits.assign(static_cast<std::size_t>(params.shape.zone_count), 0.0);
     return;
+  }
+  out.rigid_motion_mm = 0.0;
+  out.rigid_reference_fibres = 0;
+  if (params.rigid_motion_compensation && remove_rigid_motion(w, a, b, params, scratch, out)) {
+    w.heights_mm = std::span<const double>(scratch.corrected.data(), scratch.corrected.size());
   }
   const FrameRecord* fr = w.frames.data();
 

@@ -518,3 +518,95 @@ TEST_CASE("speed samples between strips do not pile up", "[flatness]") {
   CHECK(p.quality.usable);
   CHECK(p.quality.frames_speed_missing == 0);
 }
+
+namespace {
+// The emulator's flutter: two incommensurate sinusoids of the whole strip, 0.5 mm peak (mm).
+double flutter_mm(double t_s) {
+  return 0.3 * std::sin(2.0 * kPi * 1.3 * t_s) + 0.2 * std::sin(2.0 * kPi * 2.9 * t_s + 1.0);
+}
+}  // namespace
+
+TEST_CASE("the rigid vertical motion of the strip is removed when part of it is flat", "[flatness]") {
+  // A centre buckle (fibres 70..129 wave at 1.7 m, up to 30 I-units) on a strip that flutters.
+  // Uncompensated, the cross term of flutter and wave moves the buckle's I-units by about 1 I
+  // per interval; compensated, the flat fibres carry the flutter and it is taken out.
+  Line line;
+  line.params.fibre_count = 200;
+  line.speed_mps = 2.0;
+  line.fps = 40.0;
+  line.length_m = 20.01;
+  const double lambda = 1.7;
+  auto pp = [&](int j) {
+    if (j < 70 || j > 129) return 0.0;
+    const double t = 1.0 - std::fabs(j - 99.5) / 30.0;  // bump: I-units t^2 * 30
+    return 2.0 * lambda / kPi * std::sqrt(30.0 * t * t * 1e-5) * 1e3;
+  };
+  line.height = [&](int j, double s) {
+    return 2.0 + 0.5 * pp(j) * std::sin(2.0 * kPi * s / lambda) + flutter_mm(s / line.speed_mps);
+  };
+  const auto with = line.run();
+  line.params.rigid_motion_compensation = false;
+  const auto without = line.run();
+  line.height = [&](int j, double s) { return 2.0 + 0.5 * pp(j) * std::sin(2.0 * kPi * s / lambda); };
+  const auto truth = line.run();  // no flutter at all
+  REQUIRE(with.size() == 10);
+  REQUIRE(without.size() == 10);
+  REQUIRE(truth.size() == 10);
+  double worst_with = 0.0, worst_without = 0.0;
+  for (std::size_t k = 0; k < with.size(); ++k) {
+    CHECK(with[k].rigid_reference_fibres >= 130);  // the 140 flat fibres, less any at the boundary
+    CHECK(with[k].rigid_motion_mm == Approx(0.254).margin(0.06));  // RMS of the flutter
+    CHECK(without[k].rigid_motion_mm == 0.0);
+    for (std::size_t j = 0; j < 200; ++j) {
+      worst_with = std::max(worst_with, std::fabs(with[k].iunits[j] - truth[k].iunits[j]));
+      worst_without = std::max(worst_without, std::fabs(without[k].iunits[j] - truth[k].iunits[j]));
+    }
+  }
+  INFO("largest error, compensated " << worst_with << " I, uncompensated " << worst_without << " I");
+  CHECK(worst_without > 0.5);
+  // The flutter is removed to the rounding of the heights' sums: 1e-6 I-units.
+  CHECK(worst_with < 1e-6);
+}
+
+TEST_CASE("a strip that waves everywhere alike is left as it is", "[flatness]") {
+  // A herringbone: every fibre waves with the same amplitude and a phase that changes across the
+  // strip; no fibre is flat, so no rigid motion can be told from the waves.
+  Line line;
+  line.params.fibre_count = 200;
+  line.speed_mps = 2.0;
+  line.fps = 40.0;
+  line.length_m = 4.01;
+  line.height = [&](int j, double s) {
+    const double phase = 0.35 * std::fabs(j - 99.5) / 100.0;  // chevron, m
+    return 5.0 + 4.0 * std::sin(2.0 * kPi * (s - phase) / 1.2) + flutter_mm(s / line.speed_mps);
+  };
+  const auto with = line.run();
+  line.params.rigid_motion_compensation = false;
+  const auto without = line.run();
+  REQUIRE(with.size() == 2);
+  for (std::size_t k = 0; k < with.size(); ++k) {
+    CHECK(with[k].rigid_motion_mm == 0.0);
+    CHECK(with[k].rigid_reference_fibres == 0);
+    CHECK(with[k].iunits == without[k].iunits);
+  }
+}
+
+TEST_CASE("invalid rigid-motion parameters are refused with the field named", "[flatness]") {
+  IntegrationParams p;
+  std::string error;
+  p.rigid_min_fibres = 1;
+  CHECK_FALSE(p.validate(&error));
+  CHECK(error.find("rigid_min_fibres") != std::string::npos);
+  p = IntegrationParams{};
+  p.rigid_match_mm = 0.0;
+  CHECK_FALSE(p.validate(&error));
+  CHECK(error.find("rigid_match_mm") != std::string::npos);
+  p = IntegrationParams{};
+  p.rigid_gate = 1.5;
+  CHECK_FALSE(p.validate(&error));
+  CHECK(error.find("rigid_gate") != std::string::npos);
+  p = IntegrationParams{};
+  p.rigid_max_mm = std::nan("");
+  CHECK_FALSE(p.validate(&error));
+  CHECK(error.find("rigid_max_mm") != std::string::npos);
+}

@@ -77,6 +77,19 @@ struct IntegrationParams {
   double wave_floor_mm = 0.02;
   /// Most frames kept for one interval (protects memory at very low speed). >= 4.
   int max_frames_per_interval = 20000;
+  /// Removal of the rigid vertical motion of the whole strip (flutter, bounce), which eq. (9)
+  /// would otherwise fold into every fibre's length through its cross term with the waves (see
+  /// docs/flatness.md). Per interval: flat fibres all carry the same height trace, the rigid
+  /// motion. The longest run of at least `rigid_min_fibres` neighbouring fibres whose traces agree
+  /// within `rigid_match_mm` (RMS of their difference) is taken as flat, provided its trace varies
+  /// less than `rigid_gate` times the 90th percentile of the fibres' (a strip waving everywhere
+  /// alike, such as a herringbone, has no flat part and is left as it is); its mean trace is
+  /// subtracted from every fibre.
+  bool rigid_motion_compensation = true;
+  int rigid_min_fibres = 10;        ///< >= 2
+  double rigid_match_mm = 0.1;      ///< > 0
+  double rigid_gate = 0.25;         ///< (0, 1]
+  double rigid_max_mm = 1.0;        ///< largest RMS of a rigid motion, mm; > 0
   /// The shape analysis of each profile.
   ShapeParams shape;
 
@@ -111,6 +124,8 @@ struct FrameWindow {
 /// Working memory of `compute_profile`, reused across calls so that it does not allocate.
 struct ProfileScratch {
   std::vector<double> excess_m, prev_s, prev_h, sum_h, sum_h2, h0;
+  std::vector<double> corrected, trace, trace_var, sorted_var;
+  std::vector<std::uint8_t> trace_ok;
   std::vector<double> mean_h, hyst, prev_r, prev_s2, zero_at, first_cross, last_cross, state, active,
       events;
   std::vector<std::uint32_t> interpolated, prev_i, count, crossings;

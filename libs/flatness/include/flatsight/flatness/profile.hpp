@@ -103,6 +103,10 @@ struct FlatnessProfile {
   double defect_score = 0.0;     ///< correlation of the profile with the winning pattern, [-1, 1]
   double max_iunits = 0.0;       ///< largest valid I-units value
   double range_iunits = 0.0;     ///< max - min of the valid values (independent of the reference)
+  /// RMS of the rigid vertical motion of the strip removed over the interval, mm (0: none was
+  /// removed; see IntegrationParams::rigid_motion_compensation) and the flat fibres it came from.
+  double rigid_motion_mm = 0.0;
+  std::uint32_t rigid_reference_fibres = 0;
 
   ProfileQuality quality;
 };

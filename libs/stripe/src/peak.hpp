@@ -114,33 +114,41 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
   }
 
   // Centre of mass of (I - background)+ in the window, then re-centred windows of the same
-  // length 2w+1 with fractional end pixels. Prefix sums of the clipped, background-subtracted
-  // values and of value * index make any window (integer or fractional) O(1): s0[k] = sum of
-  // v[0..k-1]. The values are kept as n * (I - background), exact integers (n cancels).
+  // length 2w+1 with fractional end pixels. The values are kept as n * (I - background), exact
+  // integers (n cancels in the ratio).
   constexpr int kMaxSpan = 2 * 32 + 7;
   const int lo_row = arg - w - 3;
   const int span = 2 * w + 7;
-  Acc v[kMaxSpan], s0[kMaxSpan + 1], s1[kMaxSpan + 1];
-  s0[0] = s1[0] = 0;
+  Acc v[kMaxSpan];
   const std::int32_t* src = buf + (lo_row - first);
   for (int k = 0; k < span; ++k) {
     const Acc x = static_cast<Acc>(src[k]) * n - sum;
     v[k] = x > 0 ? x : 0;
-    s0[k + 1] = s0[k] + v[k];
-    s1[k + 1] = s1[k] + v[k] * k;
   }
+  // Sums of v and k * v over the whole pixels k0 < k < k1.
+  auto sums = [&](int k0, int k1, Acc& m0, Acc& m1) {
+    m0 = 0;
+    m1 = 0;
+    for (int k = k0 + 1; k < k1; ++k) {
+      m0 += v[k];
+      m1 += v[k] * k;
+    }
+  };
   pixels_read += 2 * w + 1;
-  double den = static_cast<double>(s0[2 * w + 4] - s0[3]);
+  Acc m0, m1;
+  sums(2, 2 * w + 4, m0, m1);  // rows arg - w .. arg + w
+  double den = static_cast<double>(m0);
   if (den <= 0.0) return out;
-  double y = static_cast<double>(s1[2 * w + 4] - s1[3]) / den;  // in window coordinates (row = lo_row + y)
+  double y = static_cast<double>(m1) / den;  // in window coordinates (row = lo_row + y)
   for (int it = 0; it < cfg.refine_iterations; ++it) {
     if (y < w + 1.0 || y > span - w - 2.0) break;  // would leave the rows read
     const double lo = y - w - 0.5, hi = y + w + 0.5;
     const int k0 = static_cast<int>(lo + 0.5), k1 = static_cast<int>(hi + 0.5);  // lo > 0
     const double f0 = (k0 + 0.5) - lo, f1 = hi - (k1 - 0.5);
     const double v0 = static_cast<double>(v[k0]), v1 = static_cast<double>(v[k1]);
-    const double num = f0 * v0 * k0 + f1 * v1 * k1 + static_cast<double>(s1[k1] - s1[k0 + 1]);
-    den = f0 * v0 + f1 * v1 + static_cast<double>(s0[k1] - s0[k0 + 1]);
+    sums(k0, k1, m0, m1);
+    const double num = f0 * v0 * k0 + f1 * v1 * k1 + static_cast<double>(m1);
+    den = f0 * v0 + f1 * v1 + static_cast<double>(m0);
     if (den <= 0.0) break;
     const double y_new = num / den;
     const bool done = std::abs(y_new - y) < 1e-3;

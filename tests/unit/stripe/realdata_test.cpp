@@ -72,10 +72,11 @@ TEST_CASE("on the real photo the V-shaped stripe is followed, bridged, broken at
   const double crease = (right.a - left.a) / (left.b - right.b);
   CHECK(crease > 560);
   CHECK(crease < 660);
-  int reported = 0, stray = 0, in_break = 0;
+  int reported = 0, stray = 0, in_break = 0, pieces = 0;
   for (int c = 0; c < r.width; ++c) {
     if (r.points[c].state == PointState::kNone) continue;
     ++reported;
+    if (c == 0 || r.points[c - 1].state == PointState::kNone) ++pieces;
     const double d = std::min(std::abs(r.points[c].row - left.at(c)), std::abs(r.points[c].row - right.at(c)));
     // 4 px: the stripe is ~6 px wide and splits in two thin lines over the black squares.
     if (d > 4.0) ++stray;
@@ -86,6 +87,8 @@ TEST_CASE("on the real photo the V-shaped stripe is followed, bridged, broken at
   CHECK(in_break < 25);
   // Followed across black and white squares: the V spans columns ~15..1199; all but the crease.
   CHECK(reported > 1000);
+  // Every gap over the black squares bridged: one piece per arm, the only break at the crease.
+  CHECK(pieces == 2);
 }
 
 TEST_CASE("on the real photo without laser at most 1 % of the columns are reported", "[stripe][realdata]") {

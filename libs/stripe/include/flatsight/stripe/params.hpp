@@ -108,9 +108,10 @@ struct ExtractionParams {
   double max_gap_mismatch_px = 12.0;
   /// ... but over a short gap the sides must agree more closely: the tolerance is
   /// link_epsilon_px + this * (columns from one side's end to the other's), capped at
-  /// max_gap_mismatch_px (0.1: 1.8 px across a 2-column gap, 12 px from about 100 columns). A
-  /// step of a few pixels at a strip edge is not bridged.
-  double gap_mismatch_per_column_px = 0.1;
+  /// max_gap_mismatch_px (0.4: 2.7 px across a 2-column gap, 12 px from about 26 columns; the
+  /// slope of an end extrapolated from a split or fading stripe is uncertain by a few tenths of
+  /// a pixel per column). A step of several pixels at a strip edge is not bridged.
+  double gap_mismatch_per_column_px = 0.4;
   /// Stage 4, smoothing: the stripe is a continuous curve across columns while the noise of the
   /// centre of mass is independent from column to column, so each measured row is replaced by the
   /// value at its column of the least-squares quadratic through the measured rows within +-h

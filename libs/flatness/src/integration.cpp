@@ -185,72 +185,107 @@ bool remove_rigid_motion(const FrameWindow& w, double a, double b, const Integra
   const std::size_t f = w.frames.size();
   const double* h = w.heights_mm.data();
   const std::uint8_t* v = w.valid.data();
-  // Trace variance of each fibre over the rows inside [a, b], relative to its first sample.
-  sc.trace_var.assign(n, -1.0);
-  std::size_t rows_in = 0;
-  for (std::size_t i = 0; i < f; ++i) rows_in += (w.frames[i].s_m >= a && w.frames[i].s_m <= b) ? 1 : 0;
+  const auto need = static_cast<std::size_t>(params.rigid_min_fibres);
+  if (n < 2 || n < need) return false;
+  // The rows inside [a, b] (records are sorted by s).
+  std::size_t i0 = 0;
+  while (i0 < f && w.frames[i0].s_m < a) ++i0;
+  std::size_t i1 = i0;
+  while (i1 < f && w.frames[i1].s_m <= b) ++i1;
+  const std::size_t rows_in = i1 - i0;
   if (rows_in < 4) return false;
-  sc.sum_h.assign(n, 0.0);
-  sc.sum_h2.assign(n, 0.0);
-  sc.h0.assign(n, 0.0);
-  sc.count.assign(n, 0);
-  for (std::size_t i = 0; i < f; ++i) {
-    if (!(w.frames[i].s_m >= a && w.frames[i].s_m <= b)) continue;
-    for (std::size_t j = 0; j < n; ++j) {
-      if (v[i * n + j] == 0) continue;
-      if (sc.count[j] == 0) sc.h0[j] = h[i * n + j];
-      const double d = h[i * n + j] - sc.h0[j];
-      sc.sum_h[j] += d;
-      sc.sum_h2[j] += d * d;
-      ++sc.count[j];
+  // Sums over the rows of x[j] = row[j] - row[ref(j)] for every j at once: ref(j) = j + 1
+  // (neighbours) or a fixed fibre; `ref` < 0 means x = row. Complete rows take a loop the compiler
+  // vectorises; a sample counts where both ends are valid. Values are mm of heights, so the
+  // one-pass variance loses nothing that matters (|x| < 1e3, variances > 1e-6 mm^2).
+  auto accumulate = [&](std::ptrdiff_t ref, std::size_t count) {
+    sc.pair_sum.assign(count, 0.0);
+    sc.pair_sum2.assign(count, 0.0);
+    sc.pair_count.assign(count, 0);
+    double* s1 = sc.pair_sum.data();
+    double* s2 = sc.pair_sum2.data();
+    std::uint32_t* c = sc.pair_count.data();
+    for (std::size_t i = i0; i < i1; ++i) {
+      const double* row = h + i * n;
+      const std::uint8_t* vr = v + i * n;
+      const bool full = std::memchr(vr, 0, n) == nullptr;
+      if (ref == -2) {  // neighbours
+        if (full) {
+          for (std::size_t j = 0; j < count; ++j) {
+            const double x = row[j] - row[j + 1];
+            s1[j] += x;
+            s2[j] += x * x;
+            ++c[j];
+          }
+        } else {
+          for (std::size_t j = 0; j < count; ++j) {
+            if (vr[j] == 0 || vr[j + 1] == 0) continue;
+            const double x = row[j] - row[j + 1];
+            s1[j] += x;
+            s2[j] += x * x;
+            ++c[j];
+          }
+        }
+        continue;
+      }
+      const double base = ref >= 0 ? row[ref] : 0.0;
+      if (ref >= 0 && vr[ref] == 0) continue;
+      if (full) {
+        for (std::size_t j = 0; j < count; ++j) {
+          const double x = row[j] - base;
+          s1[j] += x;
+          s2[j] += x * x;
+          ++c[j];
+        }
+      } else {
+        for (std::size_t j = 0; j < count; ++j) {
+          if (vr[j] == 0) continue;
+          const double x = row[j] - base;
+          s1[j] += x;
+          s2[j] += x * x;
+          ++c[j];
+        }
+      }
     }
-  }
-  auto inside = [&](std::size_t i) { return w.frames[i].s_m >= a && w.frames[i].s_m <= b; };
+  };
+  // Variance of the accumulated x[j]; -1 with fewer than half the rows (too few to judge).
+  auto variance = [&](std::size_t j) {
+    const std::uint32_t m = sc.pair_count[j];
+    if (2 * static_cast<std::size_t>(m) < rows_in || m < 3) return -1.0;
+    const double mean = sc.pair_sum[j] / m;
+    return std::max(0.0, sc.pair_sum2[j] / m - mean * mean);
+  };
+  // Each fibre's trace: its mean (for the reference trace below) and variance.
+  accumulate(-1, n);
+  sc.trace_var.resize(n);
+  sc.mean_h.resize(n);
   sc.sorted_var.clear();
   for (std::size_t j = 0; j < n; ++j) {
-    const std::uint32_t m = sc.count[j];
-    if (2 * static_cast<std::size_t>(m) < rows_in || m < 3) continue;  // too few samples to judge
-    const double mean = sc.sum_h[j] / m;
-    sc.trace_var[j] = std::max(0.0, sc.sum_h2[j] / m - mean * mean);
-    sc.sorted_var.push_back(sc.trace_var[j]);
+    sc.trace_var[j] = variance(j);
+    sc.mean_h[j] = sc.pair_count[j] > 0 ? sc.pair_sum[j] / sc.pair_count[j] : 0.0;
+    if (sc.trace_var[j] >= 0.0) sc.sorted_var.push_back(sc.trace_var[j]);
   }
-  const auto need = static_cast<std::size_t>(params.rigid_min_fibres);
-  if (sc.sorted_var.size() < need || n < 2) return false;
-  // Variance over [a, b] of the difference of two fibres' traces (-1: too few common samples).
-  auto diff_var = [&](std::size_t j, std::size_t k) {
-    double s1 = 0.0, s2 = 0.0, d0 = 0.0;
-    std::size_t m = 0;
-    for (std::size_t i = 0; i < f; ++i) {
-      if (!inside(i) || v[i * n + j] == 0 || v[i * n + k] == 0) continue;
-      const double d = h[i * n + j] - h[i * n + k];
-      if (m == 0) d0 = d;
-      s1 += d - d0;
-      s2 += (d - d0) * (d - d0);
-      ++m;
-    }
-    if (2 * m < rows_in || m < 3) return -1.0;
-    const double mean = s1 / static_cast<double>(m);
-    return std::max(0.0, s2 / static_cast<double>(m) - mean * mean);
-  };
+  if (sc.sorted_var.size() < need) return false;
   // Flat fibres all carry the same trace, the rigid motion. The seed is the quietest fibre that a
   // neighbour agrees with (within `rigid_match_mm`); the flat set is every fibre that agrees with
   // the seed.
   const double tol = params.rigid_match_mm * params.rigid_match_mm;
+  accumulate(-2, n - 1);
   std::size_t seed = n;
   for (std::size_t j = 0; j < n; ++j) {
     if (sc.trace_var[j] < 0.0 || (seed < n && sc.trace_var[j] >= sc.trace_var[seed])) continue;
-    const double left = j > 0 && sc.trace_var[j - 1] >= 0.0 ? diff_var(j, j - 1) : -1.0;
-    const double right = j + 1 < n && sc.trace_var[j + 1] >= 0.0 ? diff_var(j, j + 1) : -1.0;
+    const double left = j > 0 ? variance(j - 1) : -1.0;
+    const double right = j + 1 < n ? variance(j) : -1.0;
     if ((left >= 0.0 && left <= tol) || (right >= 0.0 && right <= tol)) seed = j;
   }
   if (seed == n) return false;
+  accumulate(static_cast<std::ptrdiff_t>(seed), n);
   sc.trace_ok.assign(n, 0);
   std::size_t quiet = 0;
   double quiet_var = 0.0;
   for (std::size_t k = 0; k < n; ++k) {
-    if (sc.trace_var[k] < 0.0) continue;
-    const double dv = k == seed ? 0.0 : diff_var(k, seed);
-    if (dv < 0.0 || dv > tol) continue;
+    const double dv = variance(k);
+    if (sc.trace_var[k] < 0.0 || dv < 0.0 || dv > tol) continue;
     sc.trace_ok[k] = 1;
     quiet_var += sc.trace_var[k];
     ++quiet;
@@ -271,7 +306,7 @@ bool remove_rigid_motion(const FrameWindow& w, double a, double b, const Integra
     std::size_t cnt = 0;
     for (std::size_t j = 0; j < n; ++j) {
       if (sc.trace_ok[j] == 0 || v[i * n + j] == 0) continue;
-      sum += h[i * n + j] - sc.h0[j] - sc.sum_h[j] / sc.count[j];
+      sum += h[i * n + j] - sc.mean_h[j];
       ++cnt;
     }
     if (cnt > 0) sc.trace[i] = sum / static_cast<double>(cnt);
@@ -298,7 +333,7 @@ bool remove_rigid_motion(const FrameWindow& w, double a, double b, const Integra
     const double* hr = h + i * n;
     double* cr = sc.corrected.data() + i * n;
     for (std::size_t j = 0; j < n; ++j) cr[j] = hr[j] - t;
-    if (w.frames[i].s_m >= a && w.frames[i].s_m <= b) sq += t * t;
+    if (i >= i0 && i < i1) sq += t * t;
   }
   out.rigid_motion_mm = std::sqrt(sq / static_cast<double>(rows_in));
   out.rigid_reference_fibres = static_cast<std::uint32_t>(quiet);
@@ -651,7 +686,11 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
       for (std::size_t j = 0; j < n; ++j) out.fibre_x_mm[j] /= static_cast<float>(used);
   }
 
-  analyse_shape(out.iunits, out.fibre_valid, params.shape, scratch.shape);
+  // Elongation of each fibre against a flat one (for the all-long test of the shape analysis).
+  scratch.elongation.assign(n, 0.0);
+  if (covered > 0.0)
+    for (std::size_t j = 0; j < n; ++j) scratch.elongation[j] = scratch.excess_m[j] / covered * 1e5;
+  analyse_shape(out.iunits, out.fibre_valid, params.shape, scratch.shape, scratch.elongation);
   out.shape_coefficients = scratch.shape.coefficients;
   out.zone_iunits = scratch.shape.zone_iunits;
   out.shape_residual_iu = scratch.shape.residual_iu;

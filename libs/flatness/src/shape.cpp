@@ -69,6 +69,8 @@ bool ShapeParams::validate(std::string* error) const {
     return fail(error, "shape.quarter_width: expected (0, 1]");
   if (!(min_valid_fraction > 0.0 && min_valid_fraction <= 1.0))
     return fail(error, "shape.min_valid_fraction: expected (0, 1]");
+  if (!(all_long_ratio > 0.0 && all_long_ratio <= 1.0))
+    return fail(error, "shape.all_long_ratio: expected (0, 1]");
   return true;
 }
 
@@ -108,7 +110,7 @@ double defect_pattern(DefectClass defect, double u, const ShapeParams& params) {
 }
 
 void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t> valid,
-                   const ShapeParams& params, ShapeResult& out) {
+                   const ShapeParams& params, ShapeResult& out, std::span<const double> elongation) {
   const std::size_t n = std::min(iunits.size(), valid.size());
   const int degree = std::clamp(params.polynomial_degree, 1, kMaxDegree);
   const int zones = std::clamp(params.zone_count, 1, 64);
@@ -259,6 +261,26 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
     } else {
       slo = std::min(slo, sm);
       shi = std::max(shi, sm);
+    }
+  }
+  // Every fibre long (a herringbone, or centre and edges together).
+  if (elongation.size() == n) {
+    thread_local std::vector<double> el;
+    el.clear();
+    for (std::size_t j = 0; j < n; ++j)
+      if (mask[j] != 0 && std::isfinite(elongation[j])) el.push_back(elongation[j]);
+    if (!el.empty()) {
+      const auto at10 = el.begin() + static_cast<std::ptrdiff_t>(el.size() / 10);
+      const auto at90 = el.begin() + static_cast<std::ptrdiff_t>((el.size() * 9) / 10);
+      std::nth_element(el.begin(), at90, el.end());
+      const double p90 = *at90;
+      std::nth_element(el.begin(), at10, at90);
+      const double p10 = *at10;
+      if (p90 >= params.flat_range_iu && p10 >= params.all_long_ratio * p90) {
+        out.defect = DefectClass::kHerringboneMixed;
+        out.defect_score = p10 / p90;
+        return;
+      }
     }
   }
   if (shi - slo < params.flat_range_iu) {

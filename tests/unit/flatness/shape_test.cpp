@@ -190,3 +190,30 @@ TEST_CASE("values that are not numbers are treated as invalid fibres", "[flatnes
   for (double c : r.coefficients) CHECK(std::isfinite(c));
   for (double z : r.zone_iunits) CHECK(std::isfinite(z));
 }
+
+TEST_CASE("a strip whose every fibre is long is herringbone/mixed whatever its relative profile", "[flatness]") {
+  // A herringbone elongates every fibre alike (here 30 I-units against a flat fibre); over a 2 m
+  // interval its partial waves make the profile relative to the mean look like a weak centre
+  // buckle. The elongations tell it from a real centre buckle, whose edges are not elongated.
+  const std::vector<double> rel = make([](double u) { return g(u, 0.0, 0.5); }, 8.0, -4.0, 0.0, 1);
+  std::vector<double> herring(kN), buckle(kN);
+  for (int j = 0; j < kN; ++j) {
+    herring[static_cast<std::size_t>(j)] = 30.0 + rel[static_cast<std::size_t>(j)];
+    buckle[static_cast<std::size_t>(j)] = 4.0 + rel[static_cast<std::size_t>(j)];  // edges ~0
+  }
+  const std::vector<std::uint8_t> valid(kN, 1);
+  ShapeParams params;
+  ShapeResult r;
+  analyse_shape(rel, valid, params, r, herring);
+  CHECK(r.defect == DefectClass::kHerringboneMixed);
+  CHECK(r.defect_score > params.all_long_ratio);
+  analyse_shape(rel, valid, params, r, buckle);
+  CHECK(r.defect == DefectClass::kCentreBuckle);
+  analyse_shape(rel, valid, params, r);  // without elongations: the relative profile decides
+  CHECK(r.defect == DefectClass::kCentreBuckle);
+  ShapeParams bad;
+  bad.all_long_ratio = 0.0;
+  std::string why;
+  CHECK_FALSE(bad.validate(&why));
+  CHECK(why.find("all_long_ratio") != std::string::npos);
+}

@@ -124,7 +124,8 @@ struct FrameWindow {
 /// Working memory of `compute_profile`, reused across calls so that it does not allocate.
 struct ProfileScratch {
   std::vector<double> excess_m, prev_s, prev_h, sum_h, sum_h2, h0;
-  std::vector<double> corrected, trace, trace_var, sorted_var;
+  std::vector<double> corrected, trace, trace_var, sorted_var, pair_sum, pair_sum2, elongation;
+  std::vector<std::uint32_t> pair_count;
   std::vector<std::uint8_t> trace_ok;
   std::vector<double> mean_h, hyst, prev_r, prev_s2, zero_at, first_cross, last_cross, state, active,
       events;

@@ -52,6 +52,11 @@ struct ShapeParams {
   double quarter_width = 0.2;
   /// Fewest valid fibres, as a fraction of N, for any shape result (else class kUnknown). (0, 1].
   double min_valid_fraction = 0.5;
+  /// Every fibre long: when the elongations (I-units against a flat fibre) are given and their
+  /// 10th percentile is at least this fraction of their 90th (itself at least `flat_range_iu`),
+  /// the strip waves all across -- a herringbone, or centre and edges long together -- whatever
+  /// the small differences between fibres look like: kHerringboneMixed. (0, 1].
+  double all_long_ratio = 0.5;
 
   bool validate(std::string* error) const;
 };
@@ -67,10 +72,13 @@ struct ShapeResult {
   int fibres_used = 0;
 };
 
-/// Analyses one profile. `iunits` and `valid` have N elements. Never throws; allocation only to
-/// size `out`'s vectors (reuse `out` to avoid it). O(N * degree^2).
+/// Analyses one profile. `iunits` and `valid` have N elements; `elongation` is empty or has N
+/// elements (each fibre's I-units against a flat fibre, for the all-long test of
+/// `ShapeParams::all_long_ratio`). Never throws; allocation only to size `out`'s vectors (reuse
+/// `out` to avoid it). O(N * degree^2).
 void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t> valid,
-                   const ShapeParams& params, ShapeResult& out);
+                   const ShapeParams& params, ShapeResult& out,
+                   std::span<const double> elongation = {});
 
 /// The class pattern used by `analyse_shape` at normalised width u (tests and docs use it).
 /// kFlat and kUnknown give 0.

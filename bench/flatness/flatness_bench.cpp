@@ -49,9 +49,11 @@ struct Interval {
   FrameWindow window() const { return FrameWindow{records, heights, valid, {}, kFibres}; }
 };
 
+// Arguments: frames in the interval; 1 with the rigid-motion compensation (the default), 0 without.
 void BM_ComputeProfile(benchmark::State& state) {
   const Interval data(static_cast<int>(state.range(0)));
   IntegrationParams params;
+  params.rigid_motion_compensation = state.range(1) != 0;
   ProfileScratch scratch;
   FlatnessProfile profile;
   compute_profile(data.window(), 0, 0.0, 2.0, params, scratch, profile);  // warm the scratch
@@ -62,8 +64,12 @@ void BM_ComputeProfile(benchmark::State& state) {
   }
   state.counters["frames"] = static_cast<double>(state.range(0));
   state.counters["fibres"] = kFibres;
+  state.counters["rigid_compensated"] = profile.rigid_reference_fibres > 0 ? 1.0 : 0.0;
 }
-BENCHMARK(BM_ComputeProfile)->Arg(24)->Arg(50)->Arg(100)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ComputeProfile)
+    ->ArgsProduct({{24, 50, 100}, {1, 0}})
+    ->ArgNames({"frames", "rigid"})
+    ->Unit(benchmark::kMicrosecond);
 
 void BM_Eq9BareLoop(benchmark::State& state) {
   const Interval data(static_cast<int>(state.range(0)));

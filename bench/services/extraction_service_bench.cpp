@@ -91,6 +91,10 @@ json percentiles(std::vector<double> v) {
           {"max", max}};
 }
 
+std::vector<std::uint64_t> first_of(const std::vector<std::uint64_t>& v, std::size_t n) {
+  return {v.begin(), v.begin() + static_cast<std::ptrdiff_t>(std::min(v.size(), n))};
+}
+
 // The site set-up of the emulated installation, as deploy/demo does it with `flatsight simulate`
 // and `flatsight chain`: the true calibration and the roll-path characterisation.
 bool write_service_config(const Options& opt, const fs::sim::StripEmulator& emu, const std::string& dir,
@@ -321,8 +325,10 @@ int main(int argc, char** argv) {
     const double memcpy_after_us = memcpy_frame_us(frames);
 
     // Frames of the measured run without a profile.
-    std::uint64_t warmup_lost = 0;
-    for (std::uint64_t s = 0; s < first_measured; ++s) warmup_lost += e2e_ns[s] < 0 ? 1 : 0;
+    std::vector<std::uint64_t> warmup_lost;
+    for (std::uint64_t s = 0; s < first_measured; ++s) {
+      if (e2e_ns[s] < 0) warmup_lost.push_back(s);
+    }
     std::vector<double> e2e_us;
     std::vector<std::uint64_t> lost;
     for (std::uint64_t s = first_measured; s < total; ++s) {
@@ -408,8 +414,9 @@ int main(int argc, char** argv) {
         {"frames_sent", measured},
         {"profiles_received", measured - lost.size()},
         {"frames_lost", lost.size()},
-        {"lost_seqs_first", std::vector<std::uint64_t>(lost.begin(), lost.begin() + std::min<std::size_t>(lost.size(), 20))},
-        {"warmup_frames_lost", warmup_lost},
+        {"lost_seqs_first", first_of(lost, 20)},
+        {"warmup_frames_lost", warmup_lost.size()},
+        {"warmup_lost_seqs_first", first_of(warmup_lost, 20)},
         {"profiles_received_total", profiles_received},
         {"profiles_duplicated", duplicates},
         {"profiles_unknown_seq", unknown},

@@ -9,6 +9,10 @@
 
 #include <opencv2/core/mat.hpp>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "flatsight/stripe/params.hpp"
 
 namespace flatsight::stripe::detail {
@@ -22,6 +26,15 @@ struct PeakConfig {
   double k_sigma = 4.0;
   double side_fraction = 0.5;
 
+  // 8-bit columns with SSE2 when the rows [arg - reach, arg + reach] fit in 48 bytes and the
+  // centre-of-mass span in 16 (peak_half_window_px <= 4, background_outer_px <= 23): byte masks
+  // of the two background sides and 16-bit weights of the first window, relative to arg - reach.
+  bool fast8 = false;
+  alignas(16) std::uint8_t mask_a[48] = {};
+  alignas(16) std::uint8_t mask_b[48] = {};
+  alignas(16) std::int16_t win_one[16] = {};
+  alignas(16) std::int16_t win_k[16] = {};
+
   static PeakConfig from(const ExtractionParams& p, double white) {
     PeakConfig c;
     c.half_window = p.peak_half_window_px;
@@ -30,15 +43,130 @@ struct PeakConfig {
     c.min_contrast = p.min_contrast * white;
     c.k_sigma = p.min_contrast_sigma;
     c.side_fraction = p.side_contrast_fraction;
+    const int w = c.half_window, reach = std::max(c.outer, w + 3);
+    c.fast8 = 2 * reach + 1 <= 48 && 2 * w + 7 <= 16;
+    if (c.fast8) {
+      for (int k = reach - c.outer; k <= reach - w - 1; ++k) c.mask_a[k] = 0xFF;
+      for (int k = reach + w + 1; k <= reach + c.outer; ++k) c.mask_b[k] = 0xFF;
+      for (int k = 3; k <= 2 * w + 3; ++k) {
+        c.win_one[k] = 1;
+        c.win_k[k] = static_cast<std::int16_t>(k);
+      }
+    }
     return c;
   }
 };
+
+#if defined(__SSE2__)
+inline std::int32_t hsum_epi32(__m128i v) {
+  v = _mm_add_epi32(v, _mm_shuffle_epi32(v, _MM_SHUFFLE(1, 0, 3, 2)));
+  v = _mm_add_epi32(v, _mm_shuffle_epi32(v, _MM_SHUFFLE(2, 3, 0, 1)));
+  return _mm_cvtsi128_si32(v);
+}
+#endif
 
 struct Peak {
   float row = 0.0F;
   float contrast = 0.0F;  // peak - background, grey levels
   bool significant = false;
 };
+
+/// The centre of mass from the clipped values v[k] of rows arg - w - 3 + k (k < 2w + 7) and the
+/// sums m0, m1 of v and k * v over the first window (k = 3 .. 2w + 3): re-centred windows of the
+/// same length 2w+1 with fractional end pixels, `cfg.refine_iterations` times. Sets out.row and
+/// out.significant unless the centre is pulled more than w from arg.
+template <typename V, typename A>
+Peak centre_of_mass(const V* v, int w, A m0, A m1, int arg, const PeakConfig& cfg, Peak out) {
+  const int span = 2 * w + 7;
+  double den = static_cast<double>(m0);
+  if (den <= 0.0) return out;
+  double y = static_cast<double>(m1) / den;  // in window coordinates (row = arg - w - 3 + y)
+  for (int it = 0; it < cfg.refine_iterations; ++it) {
+    if (y < w + 1.0 || y > span - w - 2.0) break;  // would leave the rows read
+    const double lo = y - w - 0.5, hi = y + w + 0.5;
+    const int k0 = static_cast<int>(lo + 0.5), k1 = static_cast<int>(hi + 0.5);  // lo > 0
+    const double f0 = (k0 + 0.5) - lo, f1 = hi - (k1 - 0.5);
+    const double v0 = static_cast<double>(v[k0]), v1 = static_cast<double>(v[k1]);
+    A s0 = 0, s1 = 0;  // the whole pixels k0 < k < k1
+    for (int k = k0 + 1; k < k1; ++k) {
+      s0 += v[k];
+      s1 += static_cast<A>(v[k]) * k;
+    }
+    const double num = f0 * v0 * k0 + f1 * v1 * k1 + static_cast<double>(s1);
+    den = f0 * v0 + f1 * v1 + static_cast<double>(s0);
+    if (den <= 0.0) break;
+    const double y_new = num / den;
+    const bool done = std::abs(y_new - y) < 1e-3;
+    y = y_new;
+    if (done) break;
+  }
+  const double row = arg - w - 3 + y;
+  if (std::abs(row - arg) > w) return out;  // centre of mass pulled away: not a clean peak
+  out.row = static_cast<float>(row);
+  out.significant = true;
+  return out;
+}
+
+#if defined(__SSE2__)
+/// evaluate_peak() for an 8-bit column whose rows [arg - reach, arg + reach] are all inside the
+/// image (cfg.fast8): the same sums and tests, done on the bytes with SSE2.
+inline Peak evaluate_peak_u8(const std::uint8_t* base, std::size_t step, int arg, int reach,
+                             double peak_value, const PeakConfig& cfg, long long& pixels_read) {
+  Peak out;
+  const int w = cfg.half_window;
+  alignas(16) std::uint8_t g[48] = {};
+  {
+    const std::uint8_t* p = base + static_cast<std::size_t>(arg - reach) * step;
+    for (int k = 0; k <= 2 * reach; ++k, p += step) g[k] = *p;
+  }
+  const __m128i z = _mm_setzero_si128();
+  __m128i sa = z, sb = z, sq = z;
+  for (int i = 0; i < 48; i += 16) {
+    const __m128i v = _mm_load_si128(reinterpret_cast<const __m128i*>(g + i));
+    const __m128i a = _mm_and_si128(v, _mm_load_si128(reinterpret_cast<const __m128i*>(cfg.mask_a + i)));
+    const __m128i b = _mm_and_si128(v, _mm_load_si128(reinterpret_cast<const __m128i*>(cfg.mask_b + i)));
+    sa = _mm_add_epi64(sa, _mm_sad_epu8(a, z));
+    sb = _mm_add_epi64(sb, _mm_sad_epu8(b, z));
+    const __m128i ab = _mm_or_si128(a, b);
+    const __m128i lo = _mm_unpacklo_epi8(ab, z), hi = _mm_unpackhi_epi8(ab, z);
+    sq = _mm_add_epi32(sq, _mm_add_epi32(_mm_madd_epi16(lo, lo), _mm_madd_epi16(hi, hi)));
+  }
+  const std::int32_t sum_a = _mm_cvtsi128_si32(sa) + _mm_cvtsi128_si32(_mm_unpackhi_epi64(sa, sa));
+  const std::int32_t sum_b = _mm_cvtsi128_si32(sb) + _mm_cvtsi128_si32(_mm_unpackhi_epi64(sb, sb));
+  const int n_a = cfg.outer - w, n_b = cfg.outer - w, n = n_a + n_b;
+  pixels_read += n;
+  const std::int32_t sum = sum_a + sum_b;
+  const double bg = static_cast<double>(sum) / n;
+  const double contrast = peak_value - bg;
+  out.contrast = static_cast<float>(contrast);
+  if (contrast < cfg.min_contrast || contrast <= 0.0) return out;
+  if (cfg.k_sigma > 0.0) {
+    const double var = std::max(0.0, static_cast<double>(hsum_epi32(sq)) / n - bg * bg);
+    if (contrast * contrast < cfg.k_sigma * cfg.k_sigma * var) return out;
+  }
+  if (cfg.side_fraction > 0.0) {
+    const double need = cfg.side_fraction * cfg.min_contrast;
+    if (peak_value - static_cast<double>(sum_a) / n_a < need) return out;
+    if (peak_value - static_cast<double>(sum_b) / n_b < need) return out;
+  }
+  // v = n * (I - background), clipped at 0, for the span [arg - w - 3, arg + w + 3]: 16-bit lanes
+  // (n * 255 < 32768 here), then the first window's sums by multiply-add.
+  const __m128i span = _mm_loadu_si128(reinterpret_cast<const __m128i*>(g + (reach - w - 3)));
+  const __m128i vn = _mm_set1_epi16(static_cast<short>(n)), vs = _mm_set1_epi16(static_cast<short>(sum));
+  const __m128i vlo = _mm_max_epi16(_mm_sub_epi16(_mm_mullo_epi16(_mm_unpacklo_epi8(span, z), vn), vs), z);
+  const __m128i vhi = _mm_max_epi16(_mm_sub_epi16(_mm_mullo_epi16(_mm_unpackhi_epi8(span, z), vn), vs), z);
+  auto load16 = [](const std::int16_t* q) { return _mm_load_si128(reinterpret_cast<const __m128i*>(q)); };
+  const std::int32_t m0 = hsum_epi32(_mm_add_epi32(_mm_madd_epi16(vlo, load16(cfg.win_one)),
+                                                   _mm_madd_epi16(vhi, load16(cfg.win_one + 8))));
+  const std::int32_t m1 = hsum_epi32(_mm_add_epi32(_mm_madd_epi16(vlo, load16(cfg.win_k)),
+                                                   _mm_madd_epi16(vhi, load16(cfg.win_k + 8))));
+  alignas(16) std::int16_t v[16];
+  _mm_store_si128(reinterpret_cast<__m128i*>(v), vlo);
+  _mm_store_si128(reinterpret_cast<__m128i*>(v + 8), vhi);
+  pixels_read += 2 * w + 1;
+  return centre_of_mass(v, w, m0, m1, arg, cfg, out);
+}
+#endif
 
 /// Evaluates the peak of column `col` whose maximum `peak_value` is at row `arg`: background,
 /// significance, refined centre of mass. Reads rows [arg - outer, arg + outer] (clipped), each
@@ -61,6 +189,13 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
   // Rows [arg - reach, arg + reach] hold the background rows and every row a refined window can
   // touch (a refined window stays within w + 1 of arg, see below). Rows outside the image are 0,
   // below any background, so they weigh nothing in the centre of mass.
+#if defined(__SSE2__)
+  if constexpr (sizeof(T) == 1) {
+    const int reach8 = std::max(cfg.outer, w + 3);
+    if (cfg.fast8 && arg - reach8 >= 0 && arg + reach8 < rows)
+      return evaluate_peak_u8(base, step, arg, reach8, peak_value, cfg, pixels_read);
+  }
+#endif
   constexpr int kMaxReach = 256 + 3;
   const int reach = std::max(cfg.outer, w + 3);
   const int first = arg - reach;
@@ -125,41 +260,13 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
     const Acc x = static_cast<Acc>(src[k]) * n - sum;
     v[k] = x > 0 ? x : 0;
   }
-  // Sums of v and k * v over the whole pixels k0 < k < k1.
-  auto sums = [&](int k0, int k1, Acc& m0, Acc& m1) {
-    m0 = 0;
-    m1 = 0;
-    for (int k = k0 + 1; k < k1; ++k) {
-      m0 += v[k];
-      m1 += v[k] * k;
-    }
-  };
   pixels_read += 2 * w + 1;
-  Acc m0, m1;
-  sums(2, 2 * w + 4, m0, m1);  // rows arg - w .. arg + w
-  double den = static_cast<double>(m0);
-  if (den <= 0.0) return out;
-  double y = static_cast<double>(m1) / den;  // in window coordinates (row = lo_row + y)
-  for (int it = 0; it < cfg.refine_iterations; ++it) {
-    if (y < w + 1.0 || y > span - w - 2.0) break;  // would leave the rows read
-    const double lo = y - w - 0.5, hi = y + w + 0.5;
-    const int k0 = static_cast<int>(lo + 0.5), k1 = static_cast<int>(hi + 0.5);  // lo > 0
-    const double f0 = (k0 + 0.5) - lo, f1 = hi - (k1 - 0.5);
-    const double v0 = static_cast<double>(v[k0]), v1 = static_cast<double>(v[k1]);
-    sums(k0, k1, m0, m1);
-    const double num = f0 * v0 * k0 + f1 * v1 * k1 + static_cast<double>(m1);
-    den = f0 * v0 + f1 * v1 + static_cast<double>(m0);
-    if (den <= 0.0) break;
-    const double y_new = num / den;
-    const bool done = std::abs(y_new - y) < 1e-3;
-    y = y_new;
-    if (done) break;
+  Acc m0 = 0, m1 = 0;
+  for (int k = 3; k <= 2 * w + 3; ++k) {  // rows arg - w .. arg + w
+    m0 += v[k];
+    m1 += v[k] * k;
   }
-  const double row = lo_row + y;
-  if (std::abs(row - arg) > w) return out;  // centre of mass pulled away: not a clean peak
-  out.row = static_cast<float>(row);
-  out.significant = true;
-  return out;
+  return centre_of_mass(v, w, m0, m1, arg, cfg, out);
 }
 
 /// Maximum of column `col` over rows [r0, r1] (clipped), then evaluate_peak().

@@ -10,8 +10,8 @@
 #include <sched.h>
 
 #include <algorithm>
-#include <cerrno>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -171,27 +171,46 @@ json shm_mappings(int pid) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"bench_extraction_service: starts flatsight-extraction on a private DDS domain, "
-               "publishes pre-rendered emulator frames on flatsight/frames at a steady rate and "
-               "reports (JSON) frames lost, the service's received->published latency (from "
-               "flatsight/health), the end-to-end latency, the achieved rate, whether frames go "
-               "through data sharing, and the memcpy of one frame as reference."};
+  CLI::App app{
+      "bench_extraction_service: starts flatsight-extraction on a private DDS domain, "
+      "publishes pre-rendered emulator frames on flatsight/frames at a steady rate and "
+      "reports (JSON) frames lost, the service's received->published latency (from "
+      "flatsight/health), the end-to-end latency, the achieved rate, whether frames go "
+      "through data sharing, and the memcpy of one frame as reference."};
   Options opt;
-  app.add_option("--seconds", opt.seconds, "length of the measured run (s)")->check(CLI::Range(1.0, 3600.0));
-  app.add_option("--warmup", opt.warmup_s, "frames sent before the measured run (s)")->check(CLI::Range(0.0, 60.0));
-  app.add_option("--rate", opt.rate_hz, "frames per second")->check(CLI::Range(1.0, 2000.0));
-  app.add_option("--frames", opt.distinct_frames, "distinct frames rendered and cycled")->check(CLI::Range(1, 5000));
-  app.add_option("--queue-depth", opt.queue_depth, "the service's queue_depth")->check(CLI::Range(1, 256));
-  app.add_option("--scenario", opt.scenario, "emulator scenario")->check(CLI::ExistingFile);
-  app.add_option("--service", opt.service, "the flatsight-extraction binary")->check(CLI::ExistingFile);
-  app.add_option("--dds-profiles", opt.profiles, "Fast DDS XML profiles of both ends")->check(CLI::ExistingFile);
+  app.add_option("--seconds", opt.seconds, "length of the measured run (s)")
+      ->check(CLI::Range(1.0, 3600.0))
+      ->capture_default_str();
+  app.add_option("--warmup", opt.warmup_s, "frames sent before the measured run (s)")
+      ->check(CLI::Range(0.0, 60.0))
+      ->capture_default_str();
+  app.add_option("--rate", opt.rate_hz, "frames per second")
+      ->check(CLI::Range(1.0, 2000.0))
+      ->capture_default_str();
+  app.add_option("--frames", opt.distinct_frames, "distinct frames rendered and cycled")
+      ->check(CLI::Range(1, 5000))
+      ->capture_default_str();
+  app.add_option("--queue-depth", opt.queue_depth, "the service's queue_depth")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  app.add_option("--scenario", opt.scenario, "emulator scenario")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  app.add_option("--service", opt.service, "the flatsight-extraction binary")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  app.add_option("--dds-profiles", opt.profiles, "Fast DDS XML profiles of both ends")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
   app.add_option("--domain", opt.domain, "DDS domain (default: 100 + pid % 100)");
   app.add_option("--out", opt.out, "write the JSON report here (default: stdout)");
   app.add_option("--rt-priority", opt.rt_priority,
                  "run the service (through chrt) and this publisher with SCHED_FIFO at this priority, "
-                 "as a deployment would (systemd CPUSchedulingPolicy=fifo); 0: normal scheduling")
+                 "as a deployment would (systemd CPUSchedulingPolicy=fifo)->capture_default_str(); 0: normal "
+                 "scheduling")
       ->check(CLI::Range(0, 99));
-  app.add_option("--work-dir", opt.work_dir, "where the service configuration goes (default: a new /tmp dir)");
+  app.add_option("--work-dir", opt.work_dir,
+                 "where the service configuration goes (default: a new /tmp dir)");
   CLI11_PARSE(app, argc, argv);
   if (opt.domain < 0) opt.domain = fs::testing::test_domain();
 
@@ -217,8 +236,13 @@ int main(int argc, char** argv) {
   }
   const double memcpy_before_us = memcpy_frame_us(frames);
 
-  std::vector<std::string> service_argv{opt.service, "--config", opt.work_dir + "/extraction.yaml",
-                                        "--domain", std::to_string(opt.domain), "--dds-profiles", opt.profiles};
+  std::vector<std::string> service_argv{opt.service,
+                                        "--config",
+                                        opt.work_dir + "/extraction.yaml",
+                                        "--domain",
+                                        std::to_string(opt.domain),
+                                        "--dds-profiles",
+                                        opt.profiles};
   if (opt.rt_priority > 0) {
     // The camera's steady rate: the publisher (and the DDS threads created after this) must not
     // wait for a core either.
@@ -383,7 +407,8 @@ int main(int argc, char** argv) {
                         (at_start != nullptr ? counter(*at_start, "profiles_over_1ms") : 0);
       service_json["profiles_in_run"] = published;
       service_json["profiles_over_1ms_in_run"] = over;
-      service_json["fraction_over_1ms"] = published > 0 ? static_cast<double>(over) / static_cast<double>(published) : 0.0;
+      service_json["fraction_over_1ms"] =
+          published > 0 ? static_cast<double>(over) / static_cast<double>(published) : 0.0;
       service_json["frames_dropped_in_run"] =
           counter(*final_report, "frames_dropped") -
           (at_start != nullptr ? counter(*at_start, "frames_dropped") : 0);
@@ -401,9 +426,11 @@ int main(int argc, char** argv) {
     report = {
         {"bench", "extraction_service"},
         {"scenario", emu.scenario().name},
-        {"frame", {{"width", frames.front().width()}, {"height", frames.front().height()},
-                   {"bits_per_pixel", frames.front().bits_per_pixel()},
-                   {"bytes", frames.front().pixels().size()}}},
+        {"frame",
+         {{"width", frames.front().width()},
+          {"height", frames.front().height()},
+          {"bits_per_pixel", frames.front().bits_per_pixel()},
+          {"bytes", frames.front().pixels().size()}}},
         {"distinct_frames", frames.size()},
         {"rate_hz_requested", opt.rate_hz},
         {"seconds", opt.seconds},
@@ -428,20 +455,23 @@ int main(int argc, char** argv) {
         {"memcpy_frame_us", {{"before", memcpy_before_us}, {"after", memcpy_after_us}, {"used", memcpy_us}}},
         {"ratios_to_memcpy",
          {{"service_latency_p99", service_p99 / memcpy_us},
-          {"service_processing_p50", processing_us.empty() ? 0.0 : fs::common::percentile(processing_us, 50) / memcpy_us},
+          {"service_processing_p50",
+           processing_us.empty() ? 0.0 : fs::common::percentile(processing_us, 50) / memcpy_us},
           {"end_to_end_p50", e2e.value("p50", 0.0) / memcpy_us},
           {"end_to_end_p99", e2e.value("p99", 0.0) / memcpy_us}}},
         {"data_sharing", {{"frames_via_data_sharing", data_sharing}, {"service_shm_mappings", shm_during}}},
         {"load_average_start", load_start},
         {"load_average_end", load_end},
-        {"goal", {{"service_latency_p99_us_max", 1000},
-                  {"met", service_json.value("fraction_over_1ms", 1.0) <= 0.01 && lost.empty()}}}};
+        {"goal",
+         {{"service_latency_p99_us_max", 1000},
+          {"met", service_json.value("fraction_over_1ms", 1.0) <= 0.01 && lost.empty()}}}};
   }
   participant.reset();
   service.signal(SIGTERM);
   const int status = service.wait(20);
   report["service_exit_status"] = status;
-  if (status != 0) std::fprintf(stderr, "bench_extraction_service: service log:\n%s\n", service.err().c_str());
+  if (status != 0)
+    std::fprintf(stderr, "bench_extraction_service: service log:\n%s\n", service.err().c_str());
 
   const std::string text = report.dump(2) + "\n";
   if (opt.out.empty()) {

@@ -124,8 +124,11 @@ int main(int argc, char** argv) {
       h.set_counter("frames_rejected", rejected.load());
       h.set_counter("profiles_over_1ms", late.load());
       // The health type carries p50/p99 only; the maxima over the same window go as counters.
-      h.set_counter("processing_max_us", static_cast<std::uint64_t>(std::llround(h.processing().summary().max_us)));
-      h.set_counter("latency_max_us", static_cast<std::uint64_t>(std::llround(h.latency().summary().max_us)));
+      const auto max_us = [](const fs::common::LatencyStats& stats) {
+        return static_cast<std::uint64_t>(std::llround(stats.summary().max_us));
+      };
+      h.set_counter("processing_max_us", max_us(h.processing()));
+      h.set_counter("latency_max_us", max_us(h.latency()));
       for (int d = 1; d < kDefects; ++d) {
         const auto n = defects[static_cast<std::size_t>(d)].load();
         if (n > 0) {
@@ -155,7 +158,8 @@ int main(int argc, char** argv) {
         frames.recycle(std::move(*item));
         continue;
       }
-      const bool processed = processor.process(image, item->sample.seq(), item->sample.stamp_ns(), profile);
+      const bool processed =
+          processor.process(image, item->sample.seq(), item->sample.stamp_ns(), profile);
       const auto received_ns = item->received_ns;
       frames.recycle(std::move(*item));  // the image is not used past this point
       if (!processed) {

@@ -83,7 +83,8 @@ FrameDefect decode_frame(const idl::Frame& frame, int expected_width, int expect
   // A frame blinded by light (steam lit by the sun, a flash) cannot hold a stripe. Every 8th row
   // is enough to tell, and keeps the check far below the extraction's cost.
   const unsigned white = (1u << frame.bits_per_pixel()) - 1u;
-  const std::size_t seen = static_cast<std::size_t>((image.rows + 7) / 8) * static_cast<std::size_t>(image.cols);
+  const std::size_t seen =
+      static_cast<std::size_t>((image.rows + 7) / 8) * static_cast<std::size_t>(image.cols);
   const std::size_t saturated = type == CV_8UC1 ? count_saturated<std::uint8_t>(image, white)
                                                 : count_saturated<std::uint16_t>(image, white);
   if (static_cast<double>(saturated) > kMaxSaturatedFraction * static_cast<double>(seen)) {

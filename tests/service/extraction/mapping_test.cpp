@@ -26,7 +26,8 @@ idl::Frame frame_with_white_rows(int bits, int rows, int saturated_rows) {
   const unsigned white = (1u << bits) - 1u;
   for (int r = 0; r < saturated_rows; ++r) {
     for (int c = 0; c < kCols; ++c) {
-      std::uint8_t* p = pixels.data() + static_cast<std::size_t>(r) * f.step() + static_cast<std::size_t>(c * bytes);
+      std::uint8_t* p =
+          pixels.data() + static_cast<std::size_t>(r) * f.step() + static_cast<std::size_t>(c * bytes);
       if (bytes == 1) {
         *p = static_cast<std::uint8_t>(white);
       } else {

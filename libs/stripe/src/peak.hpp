@@ -76,7 +76,7 @@ struct Peak {
 /// same length 2w+1 with fractional end pixels, `cfg.refine_iterations` times. Sets out.row and
 /// out.significant unless the centre is pulled more than w from arg.
 template <typename V, typename A>
-Peak centre_of_mass(const V* v, int w, A m0, A m1, int arg, const PeakConfig& cfg, Peak out) {
+[[gnu::always_inline]] inline Peak centre_of_mass(const V* v, int w, A m0, A m1, int arg, const PeakConfig& cfg, Peak out) {
   const int span = 2 * w + 7;
   double den = static_cast<double>(m0);
   if (den <= 0.0) return out;

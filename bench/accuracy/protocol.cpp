@@ -6,10 +6,14 @@
 //   bench_accuracy [--runs N] [--threads T] [--strip-m L] SCENARIO.yaml...
 //
 // Each scenario is one experiment; each run renders a new strip of L metres (default 5: two 2 m
-// intervals) with a different noise seed. The range of an experiment is read from its file name
+// intervals) whose head is 0.1 m before the laser line, with a different noise seed. The range of an experiment is read from its file name
 // (range_<lo>_<hi>_expNN.yaml). Measured and true profiles are both taken relative to their mean
 // over the compared fibres (the default reference fibre), so the signed mean error is zero by
 // construction; the mean absolute error is reported beside it.
+//
+// Scenarios named defect_*.yaml (deploy/scenarios/) also count how many usable profiles get the
+// defect class the scenario put on the strip ("defect_classes" in the JSON): no defect -> flat,
+// one kind -> its class, several kinds -> herringbone/mixed.
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -44,6 +48,39 @@ double p90_abs(std::vector<double> v) {
   for (auto& x : v) x = std::abs(x);
   return flatsight::common::percentile(std::move(v), 90.0);
 }
+
+// The class a scenario's defects should be given; kUnknown if the file is not a defect scenario.
+fs::flatness::DefectClass expected_class(const std::string& path, const fs::sim::Scenario& s) {
+  using fs::flatness::DefectClass;
+  using fs::sim::DefectType;
+  if (std::filesystem::path(path).filename().string().rfind("defect_", 0) != 0) return DefectClass::kUnknown;
+  std::vector<DefectClass> kinds;
+  for (const auto& d : s.defects) {
+    DefectClass c = DefectClass::kFlat;
+    switch (d.type) {
+      case DefectType::kFlat: continue;
+      case DefectType::kTilt: c = DefectClass::kTilt; break;
+      case DefectType::kWavyEdge:
+        c = d.side == fs::sim::Side::kLeft    ? DefectClass::kWavyEdgeLeft
+            : d.side == fs::sim::Side::kRight ? DefectClass::kWavyEdgeRight
+                                              : DefectClass::kWavyEdgesBoth;
+        break;
+      case DefectType::kCentreBuckle: c = DefectClass::kCentreBuckle; break;
+      case DefectType::kQuarterBuckle: c = DefectClass::kQuarterBuckle; break;
+      case DefectType::kHerringbone: c = DefectClass::kHerringboneMixed; break;
+    }
+    if (std::find(kinds.begin(), kinds.end(), c) == kinds.end()) kinds.push_back(c);
+  }
+  if (kinds.empty()) return DefectClass::kFlat;
+  return kinds.size() == 1 ? kinds.front() : DefectClass::kHerringboneMixed;
+}
+
+struct ClassStats {
+  std::string expected;
+  int profiles = 0;
+  int right = 0;
+  std::map<std::string, int> given;
+};
 
 std::string range_of(const std::string& path) {
   const std::string name = std::filesystem::path(path).filename().string();
@@ -91,6 +128,7 @@ int main(int argc, char** argv) {
   const auto lut = fs::geometry::LaserPlaneLut::build(first.camera());
 
   std::map<std::string, RangeStats> ranges;
+  std::map<std::string, ClassStats> classes;  // by scenario file name
   std::mutex mutex;
   std::atomic<int> next{0}, done{0};
   const int jobs = static_cast<int>(scenarios.size()) * runs;
@@ -103,6 +141,7 @@ int main(int argc, char** argv) {
       const int e = job / runs, r = job % runs;
       fs::sim::Scenario s = scenarios[static_cast<std::size_t>(e)];
       s.strip.length_m = strip_m;
+      s.strip.head_gap_m = 0.1;  // the head 0.1 m before the laser line, as in the protocol files
       fs::pipeline::EmulatedRunParams params;
       params.lut = &lut;
       const auto result = fs::pipeline::run_emulated(s, s.seed * 1000 + static_cast<std::uint64_t>(r), params);
@@ -116,9 +155,16 @@ int main(int argc, char** argv) {
         continue;
       }
       for (const auto& fe : result.errors) st.errors.push_back(fe.error_iu);
+      const auto expected = expected_class(files[static_cast<std::size_t>(e)], scenarios[static_cast<std::size_t>(e)]);
       for (const auto& p : result.profiles) {
         if (!p.quality.usable) continue;
         ++st.profiles;
+        if (expected == fs::flatness::DefectClass::kUnknown) continue;
+        auto& cs = classes[std::filesystem::path(files[static_cast<std::size_t>(e)]).filename().string()];
+        cs.expected = fs::flatness::to_string(expected);
+        ++cs.profiles;
+        cs.right += p.defect == expected ? 1 : 0;
+        ++cs.given[fs::flatness::to_string(p.defect)];
       }
       extraction_us_sum += result.mean_extraction_us * result.frames;
       integration_us_sum += result.mean_integration_us * result.frames;
@@ -162,6 +208,21 @@ int main(int argc, char** argv) {
       r["paper_dispersion90_iu"] = paper.at(name).second;
     }
     out["ranges"][name] = r;
+  }
+  int class_profiles = 0, class_right = 0;
+  for (const auto& [name, cs] : classes) {
+    out["defect_classes"]["scenarios"][name] = {{"expected", cs.expected},
+                                                {"profiles", cs.profiles},
+                                                {"right", cs.right},
+                                                {"fraction_right", cs.profiles > 0 ? static_cast<double>(cs.right) / cs.profiles : 0.0},
+                                                {"given", cs.given}};
+    class_profiles += cs.profiles;
+    class_right += cs.right;
+  }
+  if (class_profiles > 0) {
+    out["defect_classes"]["profiles"] = class_profiles;
+    out["defect_classes"]["right"] = class_right;
+    out["defect_classes"]["fraction_right"] = static_cast<double>(class_right) / class_profiles;
   }
   std::printf("%s\n", out.dump(2).c_str());
   return 0;

@@ -51,28 +51,9 @@ double p90_abs(std::vector<double> v) {
 
 // The class a scenario's defects should be given; kUnknown if the file is not a defect scenario.
 fs::flatness::DefectClass expected_class(const std::string& path, const fs::sim::Scenario& s) {
-  using fs::flatness::DefectClass;
-  using fs::sim::DefectType;
-  if (std::filesystem::path(path).filename().string().rfind("defect_", 0) != 0) return DefectClass::kUnknown;
-  std::vector<DefectClass> kinds;
-  for (const auto& d : s.defects) {
-    DefectClass c = DefectClass::kFlat;
-    switch (d.type) {
-      case DefectType::kFlat: continue;
-      case DefectType::kTilt: c = DefectClass::kTilt; break;
-      case DefectType::kWavyEdge:
-        c = d.side == fs::sim::Side::kLeft    ? DefectClass::kWavyEdgeLeft
-            : d.side == fs::sim::Side::kRight ? DefectClass::kWavyEdgeRight
-                                              : DefectClass::kWavyEdgesBoth;
-        break;
-      case DefectType::kCentreBuckle: c = DefectClass::kCentreBuckle; break;
-      case DefectType::kQuarterBuckle: c = DefectClass::kQuarterBuckle; break;
-      case DefectType::kHerringbone: c = DefectClass::kHerringboneMixed; break;
-    }
-    if (std::find(kinds.begin(), kinds.end(), c) == kinds.end()) kinds.push_back(c);
-  }
-  if (kinds.empty()) return DefectClass::kFlat;
-  return kinds.size() == 1 ? kinds.front() : DefectClass::kHerringboneMixed;
+  if (std::filesystem::path(path).filename().string().rfind("defect_", 0) != 0)
+    return fs::flatness::DefectClass::kUnknown;
+  return fs::pipeline::scenario_defect_class(s);
 }
 
 struct ClassStats {

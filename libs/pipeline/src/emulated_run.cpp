@@ -165,4 +165,28 @@ EmulatedRunResult run_emulated(const sim::Scenario& scenario, std::uint64_t seed
   return result;
 }
 
+flatness::DefectClass scenario_defect_class(const sim::Scenario& scenario) {
+  using flatness::DefectClass;
+  using sim::DefectType;
+  std::vector<DefectClass> kinds;
+  for (const auto& d : scenario.defects) {
+    DefectClass c = DefectClass::kFlat;
+    switch (d.type) {
+      case DefectType::kFlat: continue;
+      case DefectType::kTilt: c = DefectClass::kTilt; break;
+      case DefectType::kWavyEdge:
+        c = d.side == sim::Side::kLeft    ? DefectClass::kWavyEdgeLeft
+            : d.side == sim::Side::kRight ? DefectClass::kWavyEdgeRight
+                                          : DefectClass::kWavyEdgesBoth;
+        break;
+      case DefectType::kCentreBuckle: c = DefectClass::kCentreBuckle; break;
+      case DefectType::kQuarterBuckle: c = DefectClass::kQuarterBuckle; break;
+      case DefectType::kHerringbone: c = DefectClass::kHerringboneMixed; break;
+    }
+    if (std::find(kinds.begin(), kinds.end(), c) == kinds.end()) kinds.push_back(c);
+  }
+  if (kinds.empty()) return DefectClass::kFlat;
+  return kinds.size() == 1 ? kinds.front() : DefectClass::kHerringboneMixed;
+}
+
 }  // namespace flatsight::pipeline

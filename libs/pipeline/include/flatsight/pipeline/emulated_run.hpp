@@ -71,4 +71,9 @@ EmulatedRunResult run_emulated(const sim::Scenario& scenario, std::uint64_t seed
                                const EmulatedRunParams& params,
                                const std::function<void(int, int)>& progress = {});
 
+/// The defect class the scenario puts on the strip, as the shape analysis should name it: no
+/// defect -> flat; one kind -> its class (a wavy edge by its side); several kinds -> herringbone
+/// or mixed.
+flatness::DefectClass scenario_defect_class(const sim::Scenario& scenario);
+
 }  // namespace flatsight::pipeline

@@ -119,9 +119,9 @@ struct ExtractionParams {
   /// Savitzky-Golay filter where every column is measured). Pieces never span a break (a gap left
   /// unfilled, a discontinuity between splines, roll path / product). A quadratic follows any
   /// curvature without bias; the cost is lateral resolution: detail narrower than about h
-  /// columns is attenuated (h = 6: 13 columns, the width of about two fibres of 200 across 1500 mm
-  /// in the default installation). Filled columns are interpolated from the smoothed rows. 0
-  /// disables the smoothing.
+  /// columns is attenuated (h = 6: 13 columns, the width of about three fibres of 200 across a
+  /// 1500 mm strip in the default installation, about 890 columns). Filled columns are
+  /// interpolated from the smoothed rows. 0 disables the smoothing.
   int smooth_half_columns = 6;
 
   /// Checks every field; on failure returns false and, if `error` is not null, names the first

@@ -49,6 +49,7 @@ bool IntegrationParams::validate(std::string* error) const {
   if (!(wave_floor_mm >= 0.0) || !std::isfinite(wave_floor_mm))
     return fail(error, "wave_floor_mm: expected a finite value >= 0");
   if (max_frames_per_interval < 4) return fail(error, "max_frames_per_interval: expected >= 4");
+  if (!(std::fabs(laser_tan) <= 10.0)) return fail(error, "laser_tan: expected a finite value in [-10, 10]");
   if (rigid_min_fibres < 2) return fail(error, "rigid_min_fibres: expected an integer >= 2");
   if (!(rigid_match_mm > 0.0) || !std::isfinite(rigid_match_mm))
     return fail(error, "rigid_match_mm: expected a finite value > 0");
@@ -488,6 +489,18 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
     }
   };
 
+  // The material under the laser line at height z (mm) is z * laser_tan / 1000 m behind the
+  // line's position s: chords run between material points (k_tan: m of strip per mm of height).
+  const double k_tan = params.laser_tan * 1e-3;
+  auto row_max_mm = [&](std::size_t i) {
+    if (k_tan == 0.0) return 0.0;
+    double m = 0.0;
+    const double* hr = heights + i * n;
+    const std::uint8_t* vr = vmask + i * n;
+    for (std::size_t j = 0; j < n; ++j)
+      if (vr[j] != 0) m = std::max(m, k_tan > 0.0 ? hr[j] : -hr[j]);
+    return k_tan > 0.0 ? m : -m;
+  };
   std::size_t last_row = f - 1;
   bool all_started = false;  // every fibre has its first trace sample (h0)
   for (std::size_t i = 0; i < f; ++i) {
@@ -529,18 +542,32 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
       // Fast path: every fibre goes from row i - 1 to row i.
       const double ps = fr[i - 1].s_m;
       const double ds = s - ps;
-      const double lo = std::max(ps, a);
-      const double hi = std::min(s, b);
-      if (hi > lo && ds > 0.0) {
-        const double wgt = (hi - lo) / ds;
-        const double ds2 = ds * ds;
-        const double* hp = heights + (i - 1) * n;
-        // The excess over the flat length, sqrt(dh^2 + ds^2) - ds: the cancellation costs at most
-        // an ulp of ds (1e-17 m) per chord, 1e-11 I-units per interval; no division, and the loop
-        // vectorises (the target is built with -fno-math-errno).
+      const double* hp = heights + (i - 1) * n;
+      if (k_tan == 0.0) {
+        const double lo = std::max(ps, a);
+        const double hi = std::min(s, b);
+        if (hi > lo && ds > 0.0) {
+          const double wgt = (hi - lo) / ds;
+          const double ds2 = ds * ds;
+          // The excess over the flat length, sqrt(dh^2 + ds^2) - ds: the cancellation costs at
+          // most an ulp of ds (1e-17 m) per chord, 1e-11 I-units per interval; no division, and
+          // the loop vectorises (the target is built with -fno-math-errno).
+          for (std::size_t j = 0; j < n; ++j) {
+            const double dh = (hrow[j] - hp[j]) * 1e-3;
+            excess[j] += (std::sqrt(dh * dh + ds2) - ds) * wgt;
+          }
+        }
+      } else if (ds > 0.0) {
+        // Each fibre's chord between the material points under the line (see laser_tan).
         for (std::size_t j = 0; j < n; ++j) {
+          const double sp = ps - k_tan * hp[j];
+          const double sc = s - k_tan * hrow[j];
+          const double dsj = sc - sp;
           const double dh = (hrow[j] - hp[j]) * 1e-3;
-          excess[j] += (std::sqrt(dh * dh + ds2) - ds) * wgt;
+          const double lo = std::max(sp, a);
+          const double hi = std::min(sc, b);
+          const double wgt = (hi > lo && dsj > 0.0) ? (hi - lo) / dsj : 0.0;
+          excess[j] += (std::sqrt(dh * dh + dsj * dsj) - dsj) * wgt;
         }
       }
       uniform = static_cast<std::ptrdiff_t>(i);
@@ -556,15 +583,19 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
           }
         } else {
           const double ds = s - prev_s[j];
-          const double lo = std::max(prev_s[j], a);
-          const double hi = std::min(s, b);
-          if (hi > lo && ds > 0.0) {
+          // Material coordinates of the chord's ends (see laser_tan; h in m here).
+          const double sp = prev_s[j] - params.laser_tan * prev_h[j];
+          const double sc = s - params.laser_tan * h;
+          const double dsj = sc - sp;
+          const double lo = std::max(sp, a);
+          const double hi = std::min(sc, b);
+          if (hi > lo && ds > 0.0 && dsj > 0.0) {
             if (i - prev_i[j] > 1) {
               if (ds > gap) fok[j] = 0;
               interp[j] += static_cast<std::uint32_t>(i - prev_i[j] - 1);
             }
             const double dh = h - prev_h[j];
-            excess[j] += (std::sqrt(dh * dh + ds * ds) - ds) * ((hi - lo) / ds);
+            excess[j] += (std::sqrt(dh * dh + dsj * dsj) - dsj) * ((hi - lo) / dsj);
           }
         }
         have_prev[j] = 1;
@@ -574,7 +605,8 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
       }
       if (scratch.row_full[i] != 0) uniform = static_cast<std::ptrdiff_t>(i);
     }
-    if (s >= b) {
+    // Done once every fibre's material point under the line has passed b.
+    if (s - k_tan * row_max_mm(i) >= b) {
       last_row = i;
       break;
     }
@@ -976,14 +1008,24 @@ void FlatnessIntegrator::complete_intervals() noexcept {
   while (!records_.empty()) {
     const double a = static_cast<double>(next_interval_) * step_m_;
     const double b = a + params_.interval_m;
-    if (records_.back().s_m < b - kReachM) break;
+    // The material at b must have passed the line on every fibre (see laser_tan).
+    const double k_tan = params_.laser_tan * 1e-3;
+    auto passed = [&](std::size_t row) {
+      if (k_tan == 0.0) return records_[row].s_m >= b - kReachM;
+      double m = 0.0;
+      for (std::size_t j = 0; j < n; ++j)
+        if (valid_[row * n + j] != 0) m = std::max(m, k_tan > 0.0 ? heights_[row * n + j] : -heights_[row * n + j]);
+      return records_[row].s_m - std::fabs(k_tan) * m >= b - kReachM;
+    };
+    if (!passed(records_.size() - 1)) break;
     auto by_s = [](const FrameRecord& r, double x) { return r.s_m < x; };
     // Last record with s <= a, first with s >= b.
     auto ub = std::upper_bound(records_.begin(), records_.end(), a,
                                [](double x, const FrameRecord& r) { return x < r.s_m; });
     const std::size_t lo = ub == records_.begin() ? 0 : static_cast<std::size_t>(ub - records_.begin()) - 1;
-    const std::size_t hi = static_cast<std::size_t>(
+    std::size_t hi = static_cast<std::size_t>(
         std::lower_bound(records_.begin(), records_.end(), b - kReachM, by_s) - records_.begin());
+    while (hi + 1 < records_.size() && !passed(hi)) ++hi;
     const std::size_t cnt = hi - lo + 1;
     FrameWindow w;
     w.frames = std::span<const FrameRecord>(records_.data() + lo, cnt);

@@ -64,7 +64,11 @@ EmulatedRunResult run_emulated(const sim::Scenario& scenario, std::uint64_t seed
     FrameProcessor processor(processing, params.lut != nullptr
                                              ? *params.lut
                                              : geometry::LaserPlaneLut::build(emulator.camera()));
-    StripIntegrator integrator(params.integration);
+    // The installation's laser plane, as the calibration file gives it to the integration.
+    StripIntegratorParams integration = params.integration;
+    integration.integration.laser_tan =
+        std::tan(emulator.camera().laser_plane().angle_deg * 3.14159265358979323846 / 180.0);
+    StripIntegrator integrator(integration);
 
     cv::Mat image;
     sim::FrameTruth truth;

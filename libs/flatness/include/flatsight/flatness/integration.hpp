@@ -77,6 +77,13 @@ struct IntegrationParams {
   double wave_floor_mm = 0.02;
   /// Most frames kept for one interval (protects memory at very low speed). >= 4.
   int max_frames_per_interval = 20000;
+  /// Tangent of the laser plane's tilt from the vertical (the calibration's laser_plane.angle_deg;
+  /// tan 45 = 1 for the paper's layout). The point the line lights at height z lies z * laser_tan
+  /// further along the travel than the line's foot, so the material it shows is that much behind
+  /// s: eq. (9)'s chords and the interval ends are taken between material positions
+  /// s - z * laser_tan. 0: a vertical plane (no correction). At 400 I-units on a 1.85 m wave the
+  /// correction is about 20 I-units at 45 degrees. [-10, 10].
+  double laser_tan = 0.0;
   /// Removal of the rigid vertical motion of the whole strip (flutter, bounce), which eq. (9)
   /// would otherwise fold into every fibre's length through its cross term with the waves (see
   /// docs/flatness.md). Per interval: flat fibres all carry the same height trace, the rigid

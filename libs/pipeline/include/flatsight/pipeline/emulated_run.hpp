@@ -18,7 +18,7 @@ namespace flatsight::pipeline {
 
 struct EmulatedRunParams {
   FrameProcessorParams processing;
-  StripIntegratorParams integration;
+  StripIntegratorParams integration;  ///< integration.laser_tan is set from the installation
   /// Frames to run; 0: until the strip's tail has passed (or max_frames).
   int frames = 0;
   int max_frames = 20000;

@@ -5,5 +5,5 @@ flatsight_set_warnings(flatsight_integration_shell)
 
 add_executable(flatsight-integration src/main.cpp)
 target_link_libraries(flatsight-integration PRIVATE
-  flatsight_integration_shell flatsight::dds flatsight::common CLI11::CLI11)
+  flatsight_integration_shell flatsight::dds flatsight::common flatsight::geometry CLI11::CLI11)
 flatsight_set_warnings(flatsight-integration)

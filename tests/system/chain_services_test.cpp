@@ -40,7 +40,8 @@ TEST_CASE("acquisition, extraction and integration over DDS produce the flatness
   REQUIRE(std::filesystem::exists(dir + "/roll/stripe.yaml"));
   std::ofstream(dir + "/extraction.yaml") << "calibration: " << dir << "/sim/calibration.yaml\n"
                                           << "stripe_params: " << dir << "/roll/stripe.yaml\n";
-  std::ofstream(dir + "/integration.yaml") << "interval_m: 1.0\nout_dir: " << dir << "/strips\n";
+  std::ofstream(dir + "/integration.yaml") << "interval_m: 1.0\nout_dir: " << dir << "/strips\n"
+                                           << "calibration: " << dir << "/sim/calibration.yaml\n";
   std::ofstream(dir + "/acquisition.yaml") << "emulator:\n  scenario: " << scenario << "\n  seed: 2\n"
                                            << "camera:\n  source: emulator\n  frames_per_m: 20\n"
                                            << "  max_rate_hz: 100\nspeed:\n  source: emulator\n";

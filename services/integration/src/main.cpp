@@ -2,6 +2,7 @@
 // (the paper's interframe stage).
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +17,7 @@
 
 #include "flatsight/common/clock.hpp"
 #include "flatsight/common/config.hpp"
+#include "flatsight/geometry/calibration_file.hpp"
 #include "flatsight/dds/endpoints.hpp"
 #include "flatsight/dds/health.hpp"
 #include "flatsight/dds/signals.hpp"
@@ -27,6 +29,7 @@ namespace fs = flatsight;
 
 struct Settings {
   fs::pipeline::StripIntegratorParams params;
+  std::string calibration;  // the extraction's calibration.yaml: its laser plane's angle
   std::string out_dir;
   double map_width_mm = 0.0;  // 0: the strip's measured width
 };
@@ -48,6 +51,7 @@ bool load_settings(const std::string& path, Settings& s) {
     p.tail_frames = static_cast<int>(config.integer("tail_frames", p.tail_frames, 1, 1000));
     p.strip_id_prefix = config.string("strip_id_prefix", p.strip_id_prefix);
     p.despike_mm = config.number("despike_mm", p.despike_mm, 0, 1000);
+    s.calibration = config.string("calibration", s.calibration);
     s.out_dir = config.string("out_dir", s.out_dir);
     s.map_width_mm = config.number("map_width_mm", s.map_width_mm, 0, 5000);
     config.reject_unknown_keys();
@@ -96,6 +100,33 @@ class StripFiles {
   std::ofstream csv_;
 };
 
+// The material under the laser line lies z tan(a) behind the line's foot: eq. (9) needs the angle
+// a of the laser plane, from the same calibration file as the extraction's.
+bool apply_laser_plane(Settings& s) {
+  if (s.calibration.empty()) {
+    std::fprintf(stderr, "flatsight-integration: WARNING: no calibration given: the laser plane is taken "
+                         "as vertical (no correction of the material position)\n");
+    s.params.integration.laser_tan = 0.0;
+    return true;
+  }
+  try {
+    const auto file = fs::geometry::read_calibration(s.calibration);
+    if (!file.has_laser_plane) {
+      std::fprintf(stderr, "flatsight-integration: %s: has no laser plane (an intrinsic-only calibration)\n",
+                   s.calibration.c_str());
+      return false;
+    }
+    const double a = file.model.laser_plane().angle_deg;
+    s.params.integration.laser_tan = std::tan(a * 3.14159265358979323846 / 180.0);
+    std::fprintf(stderr, "flatsight-integration: laser plane at %.3f degrees from the vertical (%s)\n", a,
+                 s.calibration.c_str());
+    return true;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "flatsight-integration: %s\n", e.what());
+    return false;
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -108,6 +139,9 @@ int main(int argc, char** argv) {
   bool quiet = false;
   app.add_option("--config", config_path, "service configuration (YAML, see deploy/config/integration.yaml)");
   app.add_option("--out", out_dir, "directory for each strip's profiles.csv and map.png (overrides out_dir)");
+  std::string calibration;
+  app.add_option("--calibration", calibration,
+                 "the extraction's calibration.yaml, for the laser plane's angle (overrides calibration)");
   app.add_option("--domain", domain, "DDS domain (default: $FLATSIGHT_DOMAIN, else 0)");
   app.add_option("--dds-profiles", profiles, "Fast DDS XML profiles (default: $FLATSIGHT_DDS_PROFILES)");
   app.add_flag("--quiet", quiet, "do not print a line per profile on stderr");
@@ -116,6 +150,8 @@ int main(int argc, char** argv) {
   Settings settings;
   if (!load_settings(config_path, settings)) return 2;
   if (!out_dir.empty()) settings.out_dir = out_dir;
+  if (!calibration.empty()) settings.calibration = calibration;
+  if (!apply_laser_plane(settings)) return 2;
 
   fs::dds::ParticipantOptions options;
   options.domain = domain;

@@ -54,6 +54,7 @@ void BM_ComputeProfile(benchmark::State& state) {
   const Interval data(static_cast<int>(state.range(0)));
   IntegrationParams params;
   params.rigid_motion_compensation = state.range(1) != 0;
+  params.laser_tan = 1.0;  // the paper's 45-degree laser plane (the material-position correction)
   ProfileScratch scratch;
   FlatnessProfile profile;
   compute_profile(data.window(), 0, 0.0, 2.0, params, scratch, profile);  // warm the scratch

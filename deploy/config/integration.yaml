@@ -8,6 +8,6 @@ max_gap_m: 0.15            # longest stretch bridged by interpolation (> speed /
 head_frames: 3             # frames with the strip that make a head
 tail_frames: 10            # frames without the strip that make a tail
 strip_id_prefix: strip     # strip ids "strip-1", "strip-2", ... unless the PLC names the strip
-despike_mm: 3.0            # a fibre this far (mm) from the median of its 5 neighbours is a false point; 0: off
+despike_mm: 3.0            # a fibre this far (mm) from the median of its 9 neighbours is a false point; 0: off
 # calibration: /etc/flatsight/calibration.yaml   # the extraction's: the laser plane's angle (or --calibration)
 # out_dir: /var/lib/flatsight/strips   # each strip's profiles.csv and map.png (the demo sets --out)

@@ -50,6 +50,8 @@ bool IntegrationParams::validate(std::string* error) const {
     return fail(error, "wave_floor_mm: expected a finite value >= 0");
   if (max_frames_per_interval < 4) return fail(error, "max_frames_per_interval: expected >= 4");
   if (!(std::fabs(laser_tan) <= 10.0)) return fail(error, "laser_tan: expected a finite value in [-10, 10]");
+  if (!(trace_despike_mm >= 0.0) || !std::isfinite(trace_despike_mm))
+    return fail(error, "trace_despike_mm: expected a finite value >= 0");
   if (rigid_min_fibres < 2) return fail(error, "rigid_min_fibres: expected an integer >= 2");
   if (!(rigid_match_mm > 0.0) || !std::isfinite(rigid_match_mm))
     return fail(error, "rigid_match_mm: expected a finite value > 0");
@@ -384,6 +386,37 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
   out.rigid_reference_fibres = 0;
   if (params.rigid_motion_compensation && remove_rigid_motion(w, a, b, params, scratch, out)) {
     w.heights_mm = std::span<const double>(scratch.corrected.data(), scratch.corrected.size());
+  }
+  // A sample far from the mean of its two neighbours in time, which agree with each other, is a
+  // false stripe point (a streak or a reflection linked into the stripe): left out (bridged).
+  if (params.trace_despike_mm > 0.0 && f >= 3) {
+    const double* hh = w.heights_mm.data();
+    const std::uint8_t* vv = w.valid.data();
+    std::size_t spikes = 0;
+    for (std::size_t i = 1; i + 1 < f && spikes == 0; ++i) {
+      for (std::size_t j = 0; j < n; ++j) {
+        const std::size_t c = i * n + j;
+        if (vv[c] == 0 || vv[c - n] == 0 || vv[c + n] == 0) continue;
+        const double d = std::fabs(hh[c] - 0.5 * (hh[c - n] + hh[c + n]));
+        if (d > params.trace_despike_mm && d > 3.0 * std::fabs(hh[c + n] - hh[c - n])) ++spikes;
+      }
+    }
+    if (spikes > 0) {
+      scratch.despiked.assign(w.valid.begin(), w.valid.end());
+      std::uint8_t* dv = scratch.despiked.data();
+      for (std::size_t i = 1; i + 1 < f; ++i) {
+        for (std::size_t j = 0; j < n; ++j) {
+          const std::size_t c = i * n + j;
+          if (vv[c] == 0 || vv[c - n] == 0 || vv[c + n] == 0) continue;
+          const double d = std::fabs(hh[c] - 0.5 * (hh[c - n] + hh[c + n]));
+          if (d > params.trace_despike_mm && d > 3.0 * std::fabs(hh[c + n] - hh[c - n])) {
+            dv[c] = 0;
+            ++q.points_despiked;
+          }
+        }
+      }
+      w.valid = std::span<const std::uint8_t>(scratch.despiked.data(), scratch.despiked.size());
+    }
   }
   const FrameRecord* fr = w.frames.data();
 

@@ -81,10 +81,10 @@ void StripIntegrator::sample(const StripProfileData& profile, bool present, Samp
   for (int j = 0; j < count; ++j) {
     if (out.valid[static_cast<std::size_t>(j)] == 0) continue;
     window_.clear();
-    for (int k = std::max(0, j - 2); k <= std::min(count - 1, j + 2); ++k) {
+    for (int k = std::max(0, j - 4); k <= std::min(count - 1, j + 4); ++k) {
       if (out.valid[static_cast<std::size_t>(k)] != 0) window_.push_back(out.heights[static_cast<std::size_t>(k)]);
     }
-    if (window_.size() < 3) continue;
+    if (window_.size() < 5) continue;
     auto mid = window_.begin() + static_cast<std::ptrdiff_t>(window_.size() / 2);
     std::nth_element(window_.begin(), mid, window_.end());
     if (std::abs(out.heights[static_cast<std::size_t>(j)] - *mid) > params_.despike_mm) {

@@ -610,3 +610,35 @@ TEST_CASE("invalid rigid-motion parameters are refused with the field named", "[
   CHECK_FALSE(p.validate(&error));
   CHECK(error.find("rigid_max_mm") != std::string::npos);
 }
+
+TEST_CASE("a false point in a fibre's trace is left out and bridged, and waves are not cut", "[flatness]") {
+  // Fibres 50..56 get one sample 25 mm too high (a streak linked into the stripe) in one frame;
+  // every fibre carries a 300 I-unit wave at 0.8 m, steep enough that a threshold on the second
+  // difference alone would cut it (second difference at 2 cm spacing: 2.5 mm).
+  Line line;
+  line.params.fibre_count = 200;
+  line.fps = 50.0;
+  line.length_m = 2.01;
+  const double pp = 2.0 * 0.8 / kPi * std::sqrt(300e-5) * 1e3;
+  auto clean = [&](int j, double s) { return 10.0 + 0.5 * pp * std::sin(2.0 * kPi * (s + 0.002 * j) / 0.8); };
+  line.height = clean;
+  const auto truth = line.run();
+  line.height = [&](int j, double s) {
+    const bool spike = j >= 50 && j <= 56 && std::lround(s * 50.0) == 40;
+    return clean(j, s) + (spike ? 25.0 : 0.0);
+  };
+  const auto with = line.run();
+  line.params.trace_despike_mm = 0.0;
+  const auto without = line.run();
+  REQUIRE(truth.size() == 1);
+  REQUIRE(with.size() == 1);
+  REQUIRE(without.size() == 1);
+  CHECK(truth[0].quality.points_despiked == 0);
+  CHECK(with[0].quality.points_despiked == 7);
+  for (std::size_t j = 50; j <= 56; ++j) {
+    // Bridged over one 2 cm step of a 0.8 m wave: the chord misses a fraction (2 pi d / lambda)^2
+    // / 12 of that stretch's excess; 0.5 I-units is ample.
+    CHECK(with[0].iunits[j] == Approx(truth[0].iunits[j]).margin(0.5));
+    CHECK(std::fabs(without[0].iunits[j] - truth[0].iunits[j]) > 100.0);
+  }
+}

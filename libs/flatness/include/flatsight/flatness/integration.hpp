@@ -84,6 +84,10 @@ struct IntegrationParams {
   /// s - z * laser_tan. 0: a vertical plane (no correction). At 400 I-units on a 1.85 m wave the
   /// correction is about 20 I-units at 45 degrees. [-10, 10].
   double laser_tan = 0.0;
+  /// A fibre sample farther than this (mm) from the mean of its neighbours in time -- and more
+  /// than 3 times their difference, so that no wave is cut -- is a false stripe point: left out
+  /// of the interval and bridged (counted in quality.points_despiked). 0: off. >= 0.
+  double trace_despike_mm = 3.0;
   /// Removal of the rigid vertical motion of the whole strip (flutter, bounce), which eq. (9)
   /// would otherwise fold into every fibre's length through its cross term with the waves (see
   /// docs/flatness.md). Per interval: flat fibres all carry the same height trace, the rigid
@@ -133,7 +137,7 @@ struct ProfileScratch {
   std::vector<double> excess_m, prev_s, prev_h, sum_h, sum_h2, h0;
   std::vector<double> corrected, trace, trace_var, sorted_var, pair_sum, pair_sum2, elongation;
   std::vector<std::uint32_t> pair_count;
-  std::vector<std::uint8_t> trace_ok;
+  std::vector<std::uint8_t> trace_ok, despiked;
   std::vector<double> mean_h, hyst, prev_r, prev_s2, zero_at, first_cross, last_cross, state, active,
       events;
   std::vector<std::uint32_t> interpolated, prev_i, count, crossings;

@@ -66,6 +66,7 @@ struct ProfileQuality {
   std::uint32_t frames_speed_zero = 0;       ///< frames at which the interpolated speed was 0
   std::uint32_t holes = 0;                   ///< stretches left out of every fibre (see coverage)
   std::uint32_t points_interpolated = 0;     ///< fibre samples bridged by interpolation
+  std::uint32_t points_despiked = 0;         ///< fibre samples left out as false points in time
   std::uint32_t fibres_invalid = 0;          ///< fibres without a valid length
   double coverage = 0.0;                     ///< fraction of the interval's length integrated
   double fibre_valid_fraction = 0.0;         ///< valid fibres / N

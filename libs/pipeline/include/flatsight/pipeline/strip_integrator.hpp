@@ -26,7 +26,7 @@ struct StripIntegratorParams {
   int tail_frames = 10;
   /// Strip ids are "<prefix>-<n>" (n from 1) unless set_next_strip_id() gave one (from the PLC).
   std::string strip_id_prefix = "strip";
-  /// A fibre height farther than this from the median of its 5 neighbours (fibres j-2..j+2) in
+  /// A fibre height farther than this from the median of its 9 neighbours (fibres j-4..j+4) in
   /// the same frame is a false stripe point (a spark, a reflection taken for the stripe) and is
   /// made invalid, to be bridged like any gap. Fibres are a few mm apart, so a real surface
   /// cannot step this much from one to the next. mm; 0 disables.

@@ -76,11 +76,14 @@ std::optional<cv::Mat> load_image(const std::string& path, const std::string& ch
   return gray;
 }
 
+// The overlay file of one image: OUT itself for one image, OUT_<image>.ext for several; a name
+// without an extension gets ".png" (the image writer needs one to choose the format).
 std::string overlay_path(const std::string& overlay, const std::string& image, std::size_t count) {
-  if (count <= 1) return overlay;
   const std::filesystem::path o(overlay);
+  const std::string ext = o.has_extension() ? o.extension().string() : ".png";
+  if (count <= 1) return (o.parent_path() / (o.stem().string() + ext)).string();
   const std::string stem = std::filesystem::path(image).stem().string();
-  return (o.parent_path() / (o.stem().string() + "_" + stem + o.extension().string())).string();
+  return (o.parent_path() / (o.stem().string() + "_" + stem + ext)).string();
 }
 
 int run_extract(const ExtractOptions& o) {
@@ -219,7 +222,7 @@ void add_extract_verb(CLI::App& app, int& exit_code) {
   verb->add_option("--overlay", o->overlay,
                    "write a PNG with the points (green; roll path cyan), filled gaps (magenta) and "
                    "search areas (yellow global, blue local); with several images, the image name "
-                   "is appended: OUT_<name>.png");
+                   "is appended: OUT_<name>.png; a name without extension gets .png");
   verb->add_flag("--fit-roll-path", o->fit_roll_path,
                  "instead of CSV, fit the roll-path quadratic to IMAGEs showing the stripe on the "
                  "empty roll path and print the 'roll_path:' line for the config file");

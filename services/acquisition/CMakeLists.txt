@@ -35,3 +35,6 @@ flatsight_set_warnings(flatsight_acquisition)
 add_executable(flatsight-acquisition src/main.cpp)
 target_link_libraries(flatsight-acquisition PRIVATE flatsight::acquisition CLI11::CLI11)
 flatsight_set_warnings(flatsight-acquisition)
+
+# `cmake --install build` puts the service in <prefix>/bin (deploy/systemd/ expects /usr/local/bin).
+install(TARGETS flatsight-acquisition RUNTIME DESTINATION bin)

@@ -9,3 +9,6 @@ add_executable(flatsight-extraction src/main.cpp)
 target_link_libraries(flatsight-extraction PRIVATE
   flatsight_extraction_shell flatsight::dds flatsight::common CLI11::CLI11)
 flatsight_set_warnings(flatsight-extraction)
+
+# `cmake --install build` puts the service in <prefix>/bin (deploy/systemd/ expects /usr/local/bin).
+install(TARGETS flatsight-extraction RUNTIME DESTINATION bin)

@@ -22,3 +22,5 @@ target_link_libraries(flatsight PRIVATE
   flatsight::pipeline_sim
   opencv_imgcodecs)
 flatsight_set_warnings(flatsight)
+
+install(TARGETS flatsight RUNTIME DESTINATION bin)

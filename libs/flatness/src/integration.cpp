@@ -392,31 +392,22 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
   if (params.trace_despike_mm > 0.0 && f >= 3) {
     const double* hh = w.heights_mm.data();
     const std::uint8_t* vv = w.valid.data();
-    std::size_t spikes = 0;
-    for (std::size_t i = 1; i + 1 < f && spikes == 0; ++i) {
+    std::uint8_t* dv = nullptr;  // a copy of the validity, made at the first false point
+    for (std::size_t i = 1; i + 1 < f; ++i) {
       for (std::size_t j = 0; j < n; ++j) {
         const std::size_t c = i * n + j;
         if (vv[c] == 0 || vv[c - n] == 0 || vv[c + n] == 0) continue;
         const double d = std::fabs(hh[c] - 0.5 * (hh[c - n] + hh[c + n]));
-        if (d > params.trace_despike_mm && d > 3.0 * std::fabs(hh[c + n] - hh[c - n])) ++spikes;
-      }
-    }
-    if (spikes > 0) {
-      scratch.despiked.assign(w.valid.begin(), w.valid.end());
-      std::uint8_t* dv = scratch.despiked.data();
-      for (std::size_t i = 1; i + 1 < f; ++i) {
-        for (std::size_t j = 0; j < n; ++j) {
-          const std::size_t c = i * n + j;
-          if (vv[c] == 0 || vv[c - n] == 0 || vv[c + n] == 0) continue;
-          const double d = std::fabs(hh[c] - 0.5 * (hh[c - n] + hh[c + n]));
-          if (d > params.trace_despike_mm && d > 3.0 * std::fabs(hh[c + n] - hh[c - n])) {
-            dv[c] = 0;
-            ++q.points_despiked;
-          }
+        if (!(d > params.trace_despike_mm && d > 3.0 * std::fabs(hh[c + n] - hh[c - n]))) continue;
+        if (dv == nullptr) {
+          scratch.despiked.assign(w.valid.begin(), w.valid.end());
+          dv = scratch.despiked.data();
         }
+        dv[c] = 0;
+        ++q.points_despiked;
       }
-      w.valid = std::span<const std::uint8_t>(scratch.despiked.data(), scratch.despiked.size());
     }
+    if (dv != nullptr) w.valid = std::span<const std::uint8_t>(scratch.despiked.data(), scratch.despiked.size());
   }
   const FrameRecord* fr = w.frames.data();
 

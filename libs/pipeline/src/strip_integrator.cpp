@@ -169,7 +169,10 @@ void StripIntegrator::end(std::int64_t stamp_ns) noexcept {
 
 void StripIntegrator::add_profile(const StripProfileData& profile) noexcept {
   ++frames_;
-  const bool present = profile.strip_present;
+  // Narrower than the narrowest strip the fibres accept, it is not a strip (a few false points
+  // between the roll-path limits, or the last columns of a passing tail).
+  const bool present = profile.strip_present &&
+                       profile.right_edge_mm - profile.left_edge_mm >= params_.layout.min_width_mm;
   if (present) {
     ++present_run_;
     absent_run_ = 0;

@@ -209,7 +209,6 @@ int main(int argc, char** argv) {
     fs::pipeline::StripEventData event;
     fs::idl::FlatnessProfile profile_out;
     fs::idl::StripEvent event_out;
-    double strip_width = 0.0;
     auto publish_results = [&](std::int64_t received_ns) {
       while (integrator.pop_profile(profile)) {
         fs::integration::to_idl(profile, profile_out);
@@ -231,7 +230,8 @@ int main(int argc, char** argv) {
         events_out.write(event_out);
         ++events;
         if (event.kind == fs::pipeline::StripEventData::Kind::kTailOut) {
-          files.tail(event, settings.map_width_mm > 0 ? settings.map_width_mm : strip_width);
+          // The map's width: configured, else the strip's mean measured width (event.width_mm).
+          files.tail(event, settings.map_width_mm);
           std::fprintf(stderr, "strip %s tail out: %.1f m, %u intervals, mean |I| %.2f, max %.1f I\n",
                        event.strip_id.c_str(), event.length_m, event.intervals, event.mean_abs_iunits,
                        event.max_iunits);
@@ -253,7 +253,6 @@ int main(int argc, char** argv) {
         integrator.add_speed(s->sample.stamp_ns(), s->sample.speed_mps(), s->sample.valid());
       }
       fs::integration::from_idl(item->sample, data);
-      if (data.strip_present) strip_width = data.right_edge_mm - data.left_edge_mm;
       integrator.add_profile(data);
       publish_results(item->received_ns);
       copy_integrator_counters();

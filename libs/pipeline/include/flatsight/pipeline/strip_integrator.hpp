@@ -20,7 +20,8 @@ namespace flatsight::pipeline {
 struct StripIntegratorParams {
   flatness::FibreLayoutParams layout;
   flatness::IntegrationParams integration;
-  /// Consecutive frames with the strip present that make a head (a strip starts). >= 1.
+  /// Consecutive frames with the strip present (edges at least layout.min_width_mm apart: a
+  /// narrower "strip" is a few false points or the last columns of a tail) that make a head. >= 1.
   int head_frames = 3;
   /// Consecutive frames without the strip that make a tail (the strip ends). >= 1.
   int tail_frames = 10;

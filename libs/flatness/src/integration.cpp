@@ -30,6 +30,17 @@ constexpr double kMinAdvanceM = 1e-9;  // below this the strip has not moved (st
 constexpr double kReachM = 1e-9;
 constexpr double kPi = 3.14159265358979323846;
 
+// How far the material under the line lags the line's position on the fibre of a row that lags
+// most, m: max(0, max over valid fibres of k_tan * h) with k_tan in m per mm (see laser_tan). A row
+// at s has shown the material up to b on every fibre once s - lag >= b.
+double material_lag_m(const double* heights_mm, const std::uint8_t* valid, std::size_t n, double k_tan) {
+  if (k_tan == 0.0) return 0.0;
+  double lag = 0.0;
+  for (std::size_t j = 0; j < n; ++j)
+    if (valid[j] != 0) lag = std::max(lag, k_tan * heights_mm[j]);
+  return lag;
+}
+
 }  // namespace
 
 bool IntegrationParams::validate(std::string* error) const {
@@ -516,15 +527,6 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
   // The material under the laser line at height z (mm) is z * laser_tan / 1000 m behind the
   // line's position s: chords run between material points (k_tan: m of strip per mm of height).
   const double k_tan = params.laser_tan * 1e-3;
-  auto row_max_mm = [&](std::size_t i) {
-    if (k_tan == 0.0) return 0.0;
-    double m = 0.0;
-    const double* hr = heights + i * n;
-    const std::uint8_t* vr = vmask + i * n;
-    for (std::size_t j = 0; j < n; ++j)
-      if (vr[j] != 0) m = std::max(m, k_tan > 0.0 ? hr[j] : -hr[j]);
-    return k_tan > 0.0 ? m : -m;
-  };
   std::size_t last_row = f - 1;
   bool all_started = false;  // every fibre has its first trace sample (h0)
   for (std::size_t i = 0; i < f; ++i) {
@@ -630,7 +632,7 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
       if (scratch.row_full[i] != 0) uniform = static_cast<std::ptrdiff_t>(i);
     }
     // Done once every fibre's material point under the line has passed b.
-    if (s - k_tan * row_max_mm(i) >= b) {
+    if (s >= b && s - material_lag_m(hrow, vrow, n, k_tan) >= b) {
       last_row = i;
       break;
     }
@@ -1035,11 +1037,7 @@ void FlatnessIntegrator::complete_intervals() noexcept {
     // The material at b must have passed the line on every fibre (see laser_tan).
     const double k_tan = params_.laser_tan * 1e-3;
     auto passed = [&](std::size_t row) {
-      if (k_tan == 0.0) return records_[row].s_m >= b - kReachM;
-      double m = 0.0;
-      for (std::size_t j = 0; j < n; ++j)
-        if (valid_[row * n + j] != 0) m = std::max(m, k_tan > 0.0 ? heights_[row * n + j] : -heights_[row * n + j]);
-      return records_[row].s_m - std::fabs(k_tan) * m >= b - kReachM;
+      return records_[row].s_m - material_lag_m(&heights_[row * n], &valid_[row * n], n, k_tan) >= b - kReachM;
     };
     if (!passed(records_.size() - 1)) break;
     auto by_s = [](const FrameRecord& r, double x) { return r.s_m < x; };

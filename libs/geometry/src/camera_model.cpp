@@ -36,13 +36,15 @@ bool LaserPlane::validate(std::string* error) const {
 }
 
 Eigen::Vector3d LaserPlane::to_world(LaserPoint p) const {
-  return {p.x_mm, y0_mm + p.z_mm * std::tan(angle_deg * kDegToRad), p.z_mm};
+  return {p.x_mm, y0_mm + p.z_mm * tan_angle(), p.z_mm};
 }
 
 Eigen::Vector3d LaserPlane::normal() const {
   const double a = angle_deg * kDegToRad;
   return {0.0, std::cos(a), -std::sin(a)};
 }
+
+double LaserPlane::tan_angle() const { return std::tan(angle_deg * kDegToRad); }
 
 double LaserPlane::offset_mm() const { return y0_mm * std::cos(angle_deg * kDegToRad); }
 

@@ -66,8 +66,7 @@ EmulatedRunResult run_emulated(const sim::Scenario& scenario, std::uint64_t seed
                                              : geometry::LaserPlaneLut::build(emulator.camera()));
     // The installation's laser plane, as the calibration file gives it to the integration.
     StripIntegratorParams integration = params.integration;
-    integration.integration.laser_tan =
-        std::tan(emulator.camera().laser_plane().angle_deg * 3.14159265358979323846 / 180.0);
+    integration.integration.laser_tan = emulator.camera().laser_plane().tan_angle();
     StripIntegrator integrator(integration);
 
     cv::Mat image;

@@ -116,10 +116,9 @@ bool apply_laser_plane(Settings& s) {
                    s.calibration.c_str());
       return false;
     }
-    const double a = file.model.laser_plane().angle_deg;
-    s.params.integration.laser_tan = std::tan(a * 3.14159265358979323846 / 180.0);
-    std::fprintf(stderr, "flatsight-integration: laser plane at %.3f degrees from the vertical (%s)\n", a,
-                 s.calibration.c_str());
+    s.params.integration.laser_tan = file.model.laser_plane().tan_angle();
+    std::fprintf(stderr, "flatsight-integration: laser plane at %.3f degrees from the vertical (%s)\n",
+                 file.model.laser_plane().angle_deg, s.calibration.c_str());
     return true;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "flatsight-integration: %s\n", e.what());

@@ -67,6 +67,8 @@ struct LaserPlane {
   /// True if the plane is usable (finite values, angle within [1, 80] degrees). On failure writes
   /// the reason (naming the field) to *error when error is not null.
   bool validate(std::string* error) const;
+  /// tan(angle_deg): how far (mm) along y the plane lies per mm of height.
+  double tan_angle() const;
   /// The world point of laser-plane coordinates (x_mm, z_mm), millimetres.
   Eigen::Vector3d to_world(LaserPoint p) const;
   /// Unit normal (0, cos a, -sin a); points p of the plane satisfy normal() . p = offset_mm().

@@ -13,6 +13,8 @@ bool FrameProcessorParams::validate(std::string* error) const {
   if (!extraction.validate(error)) return false;
   if (!tracking.validate(error)) return false;
   if (min_surface_columns < 1) return fail("min_surface_columns: expected an integer >= 1");
+  if (!(min_span_fraction >= 0.0 && min_span_fraction <= 1.0))
+    return fail("min_span_fraction: expected a number in [0, 1]");
   return true;
 }
 
@@ -80,10 +82,16 @@ bool FrameProcessor::process(const cv::Mat& image, std::uint64_t seq, std::int64
     // Edges: the outermost product columns, mapped to mm, then tracked.
     const int first = result_.surface_first_column;
     const int last = result_.surface_last_column;
-    const bool measured = result_.status == stripe::ExtractionStatus::kOk && first >= 0 &&
-                          last >= first && last - first + 1 >= params_.min_surface_columns &&
-                          out.valid[static_cast<std::size_t>(first)] != 0 &&
-                          out.valid[static_cast<std::size_t>(last)] != 0;
+    bool measured = result_.status == stripe::ExtractionStatus::kOk && first >= 0 &&
+                    last >= first && last - first + 1 >= params_.min_surface_columns &&
+                    out.valid[static_cast<std::size_t>(first)] != 0 &&
+                    out.valid[static_cast<std::size_t>(last)] != 0;
+    // Once a strip is tracked, a frame whose product spans less than `min_span_fraction` of its
+    // width is not that strip (false points between the roll-path limits after its tail).
+    if (measured && tracker_.edges().valid) {
+      const double span = out.x_mm[static_cast<std::size_t>(last)] - out.x_mm[static_cast<std::size_t>(first)];
+      measured = span >= params_.min_span_fraction * tracker_.edges().width;
+    }
     const auto& track =
         measured ? tracker_.update(out.x_mm[static_cast<std::size_t>(first)],
                                    out.x_mm[static_cast<std::size_t>(last)], true)

@@ -44,6 +44,10 @@ struct FrameProcessorParams {
   stripe::EdgeTrackerParams tracking{0.5, 40.0, 3, 10, 10.0};  ///< edges in mm
   /// Columns of stripe on the product needed to call the strip present in a frame. >= 1.
   int min_surface_columns = 20;
+  /// Once a strip is tracked, the product found in a frame must span at least this fraction of
+  /// the tracked width for the frame to show that strip (and to feed the tracker); less is false
+  /// points (spots, reflections) between the roll-path limits after the tail. [0, 1].
+  double min_span_fraction = 0.5;
   bool validate(std::string* error) const;
 };
 

@@ -41,6 +41,62 @@ double material_lag_m(const double* heights_mm, const std::uint8_t* valid, std::
   return lag;
 }
 
+
+// The stretch of [a, b] that every fibre was measured on. Where the data start inside the
+// interval (a strip's head) or end inside it (its tail), each fibre's trace starts and ends where
+// its own first and last samples lit the strip: up to a frame spacing apart, and with an oblique
+// laser up to k_tan * h behind the line. Integrating each fibre over its own stretch would compare
+// fibres over different material (at a head, 16 I-units on a 320 I-unit herringbone); the profile
+// covers the stretch common to them all. Only where the data start or end inside the interval: a
+// fibre missing at the first row of an ordinary window is bridged by eq. (9) like any other gap.
+// Fibres first (last) seen more than `gap` from the end of the data are left out here: eq. (9)
+// makes them invalid.
+void common_material_span(const FrameWindow& w, double k_tan, double gap, double& a, double& b) {
+  const std::size_t n = static_cast<std::size_t>(w.fibre_count);
+  const std::size_t f = w.frames.size();
+  if (f == 0 || n == 0) return;
+  const double* h = w.heights_mm.data();
+  const std::uint8_t* v = w.valid.data();
+  auto material = [&](std::size_t i, std::size_t j) { return w.frames[i].s_m - k_tan * h[i * n + j]; };
+  auto any_valid = [&](std::size_t i) { return std::any_of(v + i * n, v + (i + 1) * n, [](std::uint8_t x) { return x != 0; }); };
+  // The data: from the first row with a valid sample to the last (rows fed while the strip is
+  // away have none).
+  std::size_t first = 0;
+  while (first < f && !any_valid(first)) ++first;
+  if (first == f) return;
+  std::size_t last = f - 1;
+  while (!any_valid(last)) --last;
+  // Whether every fibre of row i lit material on the given side of x (<= x: before, else after).
+  auto row_beyond = [&](std::size_t i, double x, bool before) {
+    if (std::memchr(v + i * n, 0, n) != nullptr) return false;
+    for (std::size_t j = 0; j < n; ++j) {
+      const double m = material(i, j);
+      if (before ? !(m <= x) : !(m >= x)) return false;
+    }
+    return true;
+  };
+  thread_local std::vector<std::uint8_t> seen;
+  if (w.frames[first].s_m >= a - kReachM && !row_beyond(first, a + kReachM, true)) {
+    seen.assign(n, 0);
+    for (std::size_t i = first; i < f && w.frames[i].s_m <= w.frames[first].s_m + gap; ++i)
+      for (std::size_t j = 0; j < n; ++j) {
+        if (seen[j] != 0 || v[i * n + j] == 0) continue;
+        seen[j] = 1;
+        a = std::max(a, material(i, j));
+      }
+  }
+  if (w.frames[last].s_m - material_lag_m(h + last * n, v + last * n, n, k_tan) < b - kReachM &&
+      !row_beyond(last, b - kReachM, false)) {
+    seen.assign(n, 0);
+    for (std::size_t i = last + 1; i-- > first && w.frames[i].s_m >= w.frames[last].s_m - gap;)
+      for (std::size_t j = 0; j < n; ++j) {
+        if (seen[j] != 0 || v[i * n + j] == 0) continue;
+        seen[j] = 1;
+        b = std::min(b, material(i, j));
+      }
+  }
+}
+
 }  // namespace
 
 bool IntegrationParams::validate(std::string* error) const {
@@ -399,26 +455,75 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
     w.heights_mm = std::span<const double>(scratch.corrected.data(), scratch.corrected.size());
   }
   // A sample far from the mean of its two neighbours in time, which agree with each other, is a
-  // false stripe point (a streak or a reflection linked into the stripe): left out (bridged).
+  // false stripe point (a streak or a reflection linked into the stripe): left out (bridged). The
+  // first and last rows (a head, a tail) have neighbours on one side only: a sample there is false
+  // when it is far from the next sample and the next two agree.
   if (params.trace_despike_mm > 0.0 && f >= 3) {
     const double* hh = w.heights_mm.data();
     const std::uint8_t* vv = w.valid.data();
+    const double tol = params.trace_despike_mm;
     std::uint8_t* dv = nullptr;  // a copy of the validity, made at the first false point
+    auto drop = [&](std::size_t c) {
+      if (dv == nullptr) {
+        scratch.despiked.assign(w.valid.begin(), w.valid.end());
+        dv = scratch.despiked.data();
+      }
+      dv[c] = 0;
+      ++q.points_despiked;
+    };
+    // The nearest valid sample of fibre j before (step -1) or after (+1) row i, within
+    // kDespikeReach rows; f if none. False points come in clusters that lose their neighbours.
+    constexpr std::size_t kDespikeReach = 3;
+    auto nearest = [&](std::size_t i, std::size_t j, int step) {
+      for (std::size_t k = 1; k <= kDespikeReach; ++k) {
+        if (step < 0 ? i < k : i + k >= f) break;
+        const std::size_t r = step < 0 ? i - k : i + k;
+        if (vv[r * n + j] != 0) return r;
+      }
+      return f;
+    };
     for (std::size_t i = 1; i + 1 < f; ++i) {
       for (std::size_t j = 0; j < n; ++j) {
         const std::size_t c = i * n + j;
-        if (vv[c] == 0 || vv[c - n] == 0 || vv[c + n] == 0) continue;
-        const double d = std::fabs(hh[c] - 0.5 * (hh[c - n] + hh[c + n]));
-        if (!(d > params.trace_despike_mm && d > 3.0 * std::fabs(hh[c + n] - hh[c - n]))) continue;
-        if (dv == nullptr) {
-          scratch.despiked.assign(w.valid.begin(), w.valid.end());
-          dv = scratch.despiked.data();
+        if (vv[c] == 0) continue;
+        if (vv[c - n] != 0 && vv[c + n] != 0) {
+          const double d = std::fabs(hh[c] - 0.5 * (hh[c - n] + hh[c + n]));
+          if (d > tol && d > 3.0 * std::fabs(hh[c + n] - hh[c - n])) drop(c);
+          continue;
         }
-        dv[c] = 0;
-        ++q.points_despiked;
+        // A neighbour is missing: the nearest valid ones, interpolated to row i.
+        const std::size_t p = nearest(i, j, -1), q2 = nearest(i, j, +1);
+        if (p == f || q2 == f) continue;
+        const double t = static_cast<double>(i - p) / static_cast<double>(q2 - p);
+        const double hp = hh[p * n + j], hq = hh[q2 * n + j];
+        const double d = std::fabs(hh[c] - (hp + t * (hq - hp)));
+        if (d > tol && d > 3.0 * std::fabs(hq - hp)) drop(c);
       }
     }
+    // One-sided, at both ends: row r, its neighbour r + step and the next one r + 2 step.
+    auto ends = [&](std::size_t r, std::size_t near, std::size_t far) {
+      for (std::size_t j = 0; j < n; ++j) {
+        const std::size_t c = r * n + j, c1 = near * n + j, c2 = far * n + j;
+        if (vv[c] == 0 || vv[c1] == 0 || vv[c2] == 0) continue;
+        const double d = std::fabs(hh[c] - hh[c1]);
+        if (d > tol && d > 3.0 * std::fabs(hh[c1] - hh[c2])) drop(c);
+      }
+    };
+    ends(0, 1, 2);
+    ends(f - 1, f - 2, f - 3);
     if (dv != nullptr) w.valid = std::span<const std::uint8_t>(scratch.despiked.data(), scratch.despiked.size());
+  }
+  // At a head or a tail: only the material every fibre was measured on, false points left out
+  // (coverage stays relative to the interval asked for).
+  const double nominal_length = b - a;
+  common_material_span(w, params.laser_tan * 1e-3, params.max_gap_m, a, b);
+  out.start_m = a;
+  out.end_m = b;
+  if (!(b > a)) {
+    q.flags |= quality_flags::kIntervalInvalid;
+    out.shape_coefficients.assign(static_cast<std::size_t>(params.shape.polynomial_degree), 0.0);
+    out.zone_iunits.assign(static_cast<std::size_t>(params.shape.zone_count), 0.0);
+    return;
   }
   const FrameRecord* fr = w.frames.data();
 
@@ -456,7 +561,7 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
   }
   const double covered = std::max(0.0, span - hole_len);
   out.integrated_length_m = covered;
-  q.coverage = covered / (b - a);
+  q.coverage = covered / nominal_length;
 
   // Eq. (9), frame by frame over all fibres at once (rows are contiguous, so the common case --
   // two consecutive complete frames -- is one tight loop over the fibres), piece by piece

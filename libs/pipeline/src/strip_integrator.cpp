@@ -17,6 +17,8 @@ bool StripIntegratorParams::validate(std::string* error) const {
     return fail("fibres: the layout and the integration must use the same number of fibres");
   }
   if (head_frames < 1) return fail("head_frames: expected an integer >= 1");
+  if (!(head_width_tolerance_mm > 0.0) || !std::isfinite(head_width_tolerance_mm))
+    return fail("head_width_tolerance_mm: expected a number > 0");
   if (tail_frames < 1) return fail("tail_frames: expected an integer >= 1");
   if (strip_id_prefix.empty() || strip_id_prefix.size() > 40) {
     return fail("strip_id_prefix: expected 1 to 40 characters");
@@ -185,10 +187,16 @@ void StripIntegrator::add_profile(const StripProfileData& profile) noexcept {
       head_buffer_.clear();
       return;
     }
+    // A head whose width still changes starts again from this frame.
+    const double width = profile.right_edge_mm - profile.left_edge_mm;
+    if (!head_buffer_.empty() && std::fabs(width - head_width_) > params_.head_width_tolerance_mm) {
+      head_buffer_.clear();
+    }
+    head_width_ = width;
     Sampled s;
     sample(profile, true, s);
     head_buffer_.push_back(std::move(s));
-    if (present_run_ >= params_.head_frames) {
+    if (static_cast<int>(head_buffer_.size()) >= params_.head_frames) {
       begin(head_buffer_.front().stamp_ns);
       for (const auto& b : head_buffer_) feed(b);
       head_buffer_.clear();

@@ -41,6 +41,13 @@ const TrackedEdges& EdgeTracker::update(double left, double right, bool valid) {
     return state_;
   }
   const double width = right - left;
+  // A strip appears progressively under an oblique laser (its crests are lit only once the head
+  // is past them): while the track is younger than `width_frames`, a frame wider than it by more
+  // than the tolerance is the strip still appearing, and the track starts again from it.
+  if (state_.valid && static_cast<int>(widths_.size()) < params_.width_frames &&
+      width > tracked_width_ + params_.width_tolerance) {
+    state_.valid = false;
+  }
   if (!state_.valid) widths_.clear();
   widths_.push_back(width);
   while (static_cast<int>(widths_.size()) > params_.width_frames) widths_.pop_front();

@@ -642,3 +642,46 @@ TEST_CASE("a false point in a fibre's trace is left out and bridged, and waves a
     CHECK(std::fabs(without[0].iunits[j] - truth[0].iunits[j]) > 100.0);
   }
 }
+
+TEST_CASE("at a tail every fibre is integrated over the material all of them were measured on",
+          "[flatness]") {
+  Line line;
+  line.params.fibre_count = 4;
+  line.params.reference = ReferenceFibre::kMean;
+  line.length_m = 2.3;
+  // The same 1 m, 8 mm waves on every fibre; the strip's data end at 1.95 m (the frames after it
+  // have no valid fibre, as when the tail has passed), and fibre 1's last 4 samples are lost.
+  line.height = [](int, double s) { return 4.0 * std::sin(2.0 * kPi * s); };
+  line.valid = [](int j, std::size_t i) { return i <= 195 && !(j == 1 && i > 191); };
+  const auto p = line.run();
+  REQUIRE(p.size() == 1);
+  // The profile ends at fibre 1's last sample (frame 191, 1.91 m) ...
+  CHECK(p[0].end_m == Approx(1.91).margin(1e-9));
+  CHECK(p[0].quality.coverage == Approx(1.91 / 2.0).margin(1e-6));
+  // ... so the four identical fibres measure the same: held flat over its last 4 cm, fibre 1 would
+  // be 0.4 I-units shorter than the others (slope 0.02 there).
+  for (int j = 0; j < 4; ++j) CHECK(p[0].iunits[static_cast<std::size_t>(j)] == Approx(0.0).margin(1e-6));
+}
+
+TEST_CASE("a false point next to a lost sample, or in the first frame, is left out too", "[flatness]") {
+  // Fibre 3 of 8: 25 mm too high in frame 40 with frame 39 lost (a reflection cluster loses its
+  // neighbours), and in frame 0 (the head, one neighbour in time only). 1 m, 20 I-unit waves.
+  Line line;
+  line.params.fibre_count = 8;
+  line.params.reference = ReferenceFibre::kMean;
+  line.fps = 50.0;
+  line.length_m = 2.01;
+  const double pp = 2.0 * 1.0 / kPi * std::sqrt(20e-5) * 1e3;
+  auto clean = [&](int, double s) { return 10.0 + 0.5 * pp * std::sin(2.0 * kPi * s); };
+  line.height = [&](int j, double s) {
+    const long i = std::lround(s * 50.0);
+    return clean(j, s) + (j == 3 && (i == 40 || i == 0) ? 25.0 : 0.0);
+  };
+  line.valid = [](int j, std::size_t i) { return !(j == 3 && i == 39); };
+  const auto p = line.run();
+  REQUIRE(p.size() == 1);
+  CHECK(p[0].quality.points_despiked == 2);
+  // Bridged, fibre 3 is within 0.2 I-units of its identical neighbours (one more 2 cm chord is
+  // interpolated); with either false point kept it would be 100 I-units or more longer.
+  CHECK(p[0].iunits[3] == Approx(p[0].iunits[4]).margin(0.2));
+}

@@ -93,3 +93,24 @@ TEST_CASE("a frame that lost a stripe end keeps the strip's width and the good e
   CHECK_FALSE(EdgeTrackerParams{0.5, 40.0, 3, 10, 0.0}.validate(&why));
   CHECK(why.find("width_tolerance") != std::string::npos);
 }
+
+TEST_CASE("a strip seen growing at its head is tracked at its full width at once", "[stripe][tracker]") {
+  // Under an oblique laser the crests at the head are lit only once they are past the line: the
+  // first frames of a strip see 800, 1100, 1400 mm of its 1500 mm. Units: mm.
+  EdgeTracker t(EdgeTrackerParams{0.5, 40.0, 3, 10, 10.0});
+  t.update(-400.0, 400.0, true);
+  t.update(-550.0, 550.0, true);
+  t.update(-700.0, 700.0, true);
+  const TrackedEdges& e = t.update(-750.0, 750.0, true);
+  REQUIRE(e.valid);
+  // The track started again from the widest frame: no smoothing lag behind the appearing edges.
+  CHECK(e.left == -750.0);
+  CHECK(e.right == 750.0);
+  CHECK(e.lateral_shift == 0.0);
+  for (int k = 0; k < 60; ++k) t.update(-750.0, 750.0, true);
+  // Once the track is older than width_frames (41), a wider frame is a stray point beyond one
+  // edge, not a strip still appearing: the track keeps its width.
+  const TrackedEdges& late = t.update(-750.0, 800.0, true);
+  CHECK(late.edges_used == 1);
+  CHECK(late.width == Approx(1500.0).margin(0.5));
+}

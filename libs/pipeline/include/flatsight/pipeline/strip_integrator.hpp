@@ -23,6 +23,11 @@ struct StripIntegratorParams {
   /// Consecutive frames with the strip present (edges at least layout.min_width_mm apart: a
   /// narrower "strip" is a few false points or the last columns of a tail) that make a head. >= 1.
   int head_frames = 3;
+  /// ... and whose widths agree within this: a head is seen growing for a few frames (under an
+  /// oblique laser its crests are lit only once they are past the line, and fibres placed across
+  /// the part seen would measure the wrong material), so the strip begins where its width has
+  /// settled. mm, > 0.
+  double head_width_tolerance_mm = 10.0;
   /// Consecutive frames without the strip that make a tail (the strip ends). >= 1.
   int tail_frames = 10;
   /// Strip ids are "<prefix>-<n>" (n from 1) unless set_next_strip_id() gave one (from the PLC).
@@ -106,6 +111,7 @@ class StripIntegrator {
   int present_run_ = 0;
   int absent_run_ = 0;
   std::deque<Sampled> head_buffer_;
+  double head_width_ = 0.0;  // tracked width of the last frame in head_buffer_
   std::deque<std::pair<std::int64_t, double>> speed_history_;
   Sampled scratch_;
   // Strip summary.

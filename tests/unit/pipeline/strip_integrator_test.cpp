@@ -1,0 +1,56 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "flatsight/pipeline/strip_integrator.hpp"
+
+using namespace flatsight;
+using namespace flatsight::pipeline;
+
+namespace {
+
+// A frame of a flat strip between the given edges (mm), 2 mm columns over the roll path.
+StripProfileData frame(std::uint64_t seq, double left, double right) {
+  StripProfileData p;
+  p.frame_seq = seq;
+  p.stamp_ns = 1'000'000'000LL + static_cast<std::int64_t>(seq) * 20'000'000LL;  // 50 fps
+  for (double x = -900.0; x <= 900.0; x += 2.0) {
+    const bool on = x >= left && x <= right;
+    p.x_mm.push_back(static_cast<float>(x));
+    p.z_mm.push_back(on ? 1.0F : 0.0F);
+    p.valid.push_back(on ? 1 : 0);
+  }
+  p.strip_present = true;
+  p.left_edge_mm = static_cast<float>(left);
+  p.right_edge_mm = static_cast<float>(right);
+  p.status = stripe::ExtractionStatus::kOk;
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("a strip begins where its width has settled, not while its head is seen growing",
+          "[pipeline]") {
+  StripIntegratorParams params;
+  params.head_frames = 3;
+  params.head_width_tolerance_mm = 10.0;
+  StripIntegrator integ(params);
+  std::uint64_t seq = 0;
+  for (int k = 0; k < 60; ++k) integ.add_speed(1'000'000'000LL + k * 20'000'000LL, 1.0, true);
+  // The head: 900, 1100, 1300, 1450 mm seen, then the full 1500 mm.
+  for (double w : {900.0, 1100.0, 1300.0, 1450.0}) integ.add_profile(frame(seq++, -w / 2, w / 2));
+  StripEventData e;
+  CHECK_FALSE(integ.pop_event(e));
+  const std::uint64_t settled = seq;
+  for (int k = 0; k < 5; ++k) integ.add_profile(frame(seq++, -750.0, 750.0));
+  REQUIRE(integ.pop_event(e));
+  CHECK(e.kind == StripEventData::Kind::kHeadIn);
+  // The strip starts at the first frame of full width.
+  CHECK(e.stamp_ns == frame(settled, -750.0, 750.0).stamp_ns);
+  std::string why;
+  params.head_width_tolerance_mm = 0.0;
+  CHECK_FALSE(params.validate(&why));
+  CHECK(why.find("head_width_tolerance_mm") != std::string::npos);
+}

@@ -24,7 +24,7 @@ enum class DefectClass : std::uint8_t {
   kWavyEdgesBoth,     ///< long fibres at both edges
   kCentreBuckle,      ///< long fibres in the centre
   kQuarterBuckle,     ///< long fibres at the quarters (about 1/4 and 3/4 of the width)
-  kHerringboneMixed,  ///< centre and edges long together, or no single pattern fits
+  kHerringboneMixed,  ///< every fibre long alike (herringbone), or two or more defects together
   kUnknown,           ///< not enough valid fibres to say
 };
 
@@ -101,7 +101,7 @@ struct FlatnessProfile {
                                            ///< [2] cubic P3, [3] quarter P4, ...
   double shape_residual_iu = 0.0;          ///< RMS of the profile minus its polynomial fit
   DefectClass defect = DefectClass::kUnknown;
-  double defect_score = 0.0;     ///< correlation of the profile with the winning pattern, [-1, 1]
+  double defect_score = 0.0;     ///< fraction of the profile's variance the basic shapes explain, [0, 1]
   double max_iunits = 0.0;       ///< largest valid I-units value
   double range_iunits = 0.0;     ///< max - min of the valid values (independent of the reference)
   /// RMS of the rigid vertical motion of the strip removed over the interval, mm (0: none was

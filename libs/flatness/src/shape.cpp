@@ -68,6 +68,21 @@ double atom_value(const Atom& a, double u) {
   return 0.0;
 }
 
+// Sum of a[i] b[i], i < len, in four interleaved partial sums (the compiler may not reorder a
+// floating-point sum by itself; four independent chains keep the multiply-add units busy).
+double dot(const double* a, const double* b, std::size_t len) {
+  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  std::size_t i = 0;
+  for (; i + 4 <= len; i += 4) {
+    s0 += a[i] * b[i];
+    s1 += a[i + 1] * b[i + 1];
+    s2 += a[i + 2] * b[i + 2];
+    s3 += a[i + 3] * b[i + 3];
+  }
+  for (; i < len; ++i) s0 += a[i] * b[i];
+  return (s0 + s1) + (s2 + s3);
+}
+
 using AtomMatrix = std::array<std::array<double, kAtoms>, kAtoms>;
 using AtomVector = std::array<double, kAtoms>;
 
@@ -253,11 +268,15 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
   mask.resize(n);
   for (std::size_t j = 0; j < n; ++j) mask[j] = (valid[j] != 0 && std::isfinite(iunits[j])) ? 1 : 0;
 
-  // Atoms and Legendre rows depend only on N: cache them per thread, with the sums that do not
-  // depend on the profile when every fibre is valid (the usual case).
+  // Atoms and Legendre rows depend only on N: cache them per thread, with their products over all
+  // fibres (the fits over the valid fibres start from these).
   struct Basis {
     std::size_t n = 0;
-    std::vector<double> atoms;     // kAtoms x n
+    // Atom k's values over its support [begin[k], end[k]) (the fibres where it is not 0), from
+    // atoms[offset[k]]: about half of kAtoms x n, which keeps the basis in the first-level cache
+    // beside the integration's own data.
+    std::vector<double> atoms;
+    std::array<std::size_t, kAtoms> offset{};
     std::vector<double> legendre;  // (kMaxDegree + 1) x n
     std::array<std::array<double, kMaxDegree + 1>, kMaxDegree + 1> gram{};
     AtomMatrix atom_gram{};        // all fibres
@@ -265,13 +284,13 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
   };
   thread_local Basis basis;
   if (basis.n != n) {
-    basis.atoms.assign(kAtoms * n, 0.0);
+    std::vector<double> full(kAtoms * n, 0.0);  // kAtoms x n
     basis.legendre.assign(static_cast<std::size_t>(kMaxDegree + 1) * n, 0.0);
     for (std::size_t j = 0; j < n; ++j) {
       const double u = (2.0 * static_cast<double>(j) + 1.0) / static_cast<double>(n) - 1.0;
-      for (std::size_t a = 0; a < kShapeAtoms; ++a) basis.atoms[a * n + j] = atom_value(kAtomTable[a], u);
-      basis.atoms[kUp * n + j] = 1.0;
-      basis.atoms[kDown * n + j] = -1.0;
+      for (std::size_t a = 0; a < kShapeAtoms; ++a) full[a * n + j] = atom_value(kAtomTable[a], u);
+      full[kUp * n + j] = 1.0;
+      full[kDown * n + j] = -1.0;
       for (int k = 0; k <= kMaxDegree; ++k) basis.legendre[static_cast<std::size_t>(k) * n + j] = legendre(k, u);
     }
     for (std::size_t r = 0; r <= kMaxDegree; ++r)
@@ -280,24 +299,30 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
         for (std::size_t j = 0; j < n; ++j) acc += basis.legendre[r * n + j] * basis.legendre[c * n + j];
         basis.gram[r][c] = acc;
       }
+    basis.atoms.clear();
     for (std::size_t a = 0; a < kAtoms; ++a) {
       std::size_t b0 = n, b1 = 0;
       for (std::size_t j = 0; j < n; ++j)
-        if (basis.atoms[a * n + j] != 0.0) {
+        if (full[a * n + j] != 0.0) {
           b0 = std::min(b0, j);
           b1 = j + 1;
         }
       basis.begin[a] = std::min(b0, b1);
       basis.end[a] = b1;
+      basis.offset[a] = basis.atoms.size();
+      basis.atoms.insert(basis.atoms.end(), full.begin() + static_cast<std::ptrdiff_t>(a * n + basis.begin[a]),
+                         full.begin() + static_cast<std::ptrdiff_t>(a * n + basis.end[a]));
       for (std::size_t b = 0; b <= a; ++b) {
         double acc = 0.0;
-        for (std::size_t j = 0; j < n; ++j) acc += basis.atoms[a * n + j] * basis.atoms[b * n + j];
+        for (std::size_t j = 0; j < n; ++j) acc += full[a * n + j] * full[b * n + j];
         basis.atom_gram[a][b] = basis.atom_gram[b][a] = acc;
       }
     }
     basis.n = n;
   }
   auto leg = [&](std::size_t k, std::size_t j) { return basis.legendre[k * n + j]; };
+  // Atom k at fibre j, for j in [begin[k], end[k]).
+  auto atom_at = [&](std::size_t k, std::size_t j) { return basis.atoms[basis.offset[k] + (j - basis.begin[k])]; };
 
   // Mean, range and zones over the valid fibres.
   double lo = 0.0, hi = 0.0;
@@ -324,27 +349,30 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
     out.zone_iunits[z] = zcount[z] > 0 ? zsum[z] / zcount[z] : 0.0;
   if (used == 0 || static_cast<double>(used) < params.min_valid_fraction * static_cast<double>(n)) return;
   out.range_iu = hi - lo;
-  const bool all_valid = static_cast<std::size_t>(used) == n;
 
   // Least-squares Legendre fit (normal equations; at most 8 unknowns).
   const std::size_t m = static_cast<std::size_t>(std::min(degree + 1, used));
   std::array<std::array<double, kMaxDegree + 1>, kMaxDegree + 1> a{};
   std::array<double, kMaxDegree + 1> b{};
-  if (all_valid) {
+  // The data with invalid fibres as 0, so that the sums over the valid fibres run without a test.
+  thread_local std::vector<double> masked;
+  masked.resize(n);
+  for (std::size_t j = 0; j < n; ++j) masked[j] = mask[j] != 0 ? iunits[j] : 0.0;
+  const std::size_t invalid = n - static_cast<std::size_t>(used);
+  for (std::size_t r = 0; r < m; ++r) b[r] = dot(&basis.legendre[r * n], masked.data(), n);
+  if (invalid * 4 <= n) {
+    // All or most fibres valid: the all-fibre products less those of the invalid fibres.
     a = basis.gram;
-    for (std::size_t r = 0; r < m; ++r) {
-      const double* pr = &basis.legendre[r * n];
-      double acc = 0.0;
-      for (std::size_t j = 0; j < n; ++j) acc += pr[j] * iunits[j];
-      b[r] = acc;
+    for (std::size_t j = 0; j < n && invalid > 0; ++j) {
+      if (mask[j] != 0) continue;
+      for (std::size_t r = 0; r < m; ++r)
+        for (std::size_t c = 0; c < m; ++c) a[r][c] -= leg(r, j) * leg(c, j);
     }
   } else {
     for (std::size_t j = 0; j < n; ++j) {
       if (mask[j] == 0) continue;
-      const double v = iunits[j];
       for (std::size_t r = 0; r < m; ++r) {
         const double pr = leg(r, j);
-        b[r] += pr * v;
         for (std::size_t c = r; c < m; ++c) a[r][c] += pr * leg(c, j);
       }
     }
@@ -408,63 +436,45 @@ void analyse_shape(std::span<const double> iunits, std::span<const std::uint8_t>
   if (use_elongation)
     for (std::size_t j = 0; j < n && use_elongation; ++j)
       if (mask[j] != 0 && !std::isfinite(elongation[j])) use_elongation = false;
-  const double* d = use_elongation ? elongation.data() : iunits.data();
+  if (use_elongation)
+    for (std::size_t j = 0; j < n; ++j) masked[j] = mask[j] != 0 ? elongation[j] : 0.0;
+  const double* d = masked.data();  // the data, 0 at invalid fibres
   double dsum = 0.0, dss = 0.0;
-  for (std::size_t j = 0; j < n; ++j)
-    if (mask[j] != 0) {
-      dsum += d[j];
-      dss += d[j] * d[j];
-    }
+  for (std::size_t j = 0; j < n; ++j) {
+    dsum += d[j];
+    dss += d[j] * d[j];
+  }
   const double dvar = std::max(0.0, dss - dsum * dsum / used);  // sum (d - mean d)^2
   AtomMatrix g{};
   AtomVector f{};
-  if (all_valid) {
-    // Only over each atom's support (most are 0 on most of the width); the constant atoms'
-    // products are the data's sum.
+  // Over each atom's support only (most are 0 on most of the width); the constant atoms'
+  // products are the data's sum.
+  for (std::size_t k = 0; k < kShapeAtoms; ++k)
+    f[k] = dot(&basis.atoms[basis.offset[k]], d + basis.begin[k], basis.end[k] - basis.begin[k]);
+  f[kUp] = dsum;
+  f[kDown] = -dsum;
+  if (invalid * 4 <= n) {
+    // All or most fibres valid: the all-fibre products less those of the invalid fibres.
     g = basis.atom_gram;
-    for (std::size_t k = 0; k < kShapeAtoms; ++k) {
-      const double* t = &basis.atoms[k * n];
-      double acc = 0.0;
-      for (std::size_t j = basis.begin[k]; j < basis.end[k]; ++j) acc += d[j] * t[j];
-      f[k] = acc;
-    }
-    f[kUp] = dsum;
-    f[kDown] = -dsum;
-  } else {
-    for (std::size_t k = 0; k < kAtoms; ++k) {
-      const double* tk = &basis.atoms[k * n];
-      double acc = 0.0;
-      for (std::size_t j = basis.begin[k]; j < basis.end[k]; ++j)
-        if (mask[j] != 0) acc += d[j] * tk[j];
-      f[k] = acc;
-    }
-    const std::size_t invalid = n - static_cast<std::size_t>(used);
-    if (invalid * 4 <= n) {
-      // A few invalid fibres (the usual case when not all are valid): the all-fibre products less
-      // theirs, instead of the products over every valid fibre.
-      g = basis.atom_gram;
-      AtomVector col{};
-      for (std::size_t j = 0; j < n; ++j) {
-        if (mask[j] != 0) continue;
-        for (std::size_t k = 0; k < kAtoms; ++k) col[k] = basis.atoms[k * n + j];
-        for (std::size_t k = 0; k < kAtoms; ++k) {
-          if (col[k] == 0.0) continue;
-          for (std::size_t l = 0; l < kAtoms; ++l) g[k][l] -= col[k] * col[l];
-        }
-      }
-    } else {
+    AtomVector col{};
+    for (std::size_t j = 0; j < n && invalid > 0; ++j) {
+      if (mask[j] != 0) continue;
+      for (std::size_t k = 0; k < kAtoms; ++k)
+        col[k] = j >= basis.begin[k] && j < basis.end[k] ? atom_at(k, j) : 0.0;
       for (std::size_t k = 0; k < kAtoms; ++k) {
-        const double* tk = &basis.atoms[k * n];
-        for (std::size_t l = 0; l <= k; ++l) {
-          const double* tl = &basis.atoms[l * n];
-          double gl = 0.0;
-          const std::size_t j1 = std::min(basis.end[k], basis.end[l]);
-          for (std::size_t j = std::max(basis.begin[k], basis.begin[l]); j < j1; ++j)
-            if (mask[j] != 0) gl += tk[j] * tl[j];
-          g[k][l] = g[l][k] = gl;
-        }
+        if (col[k] == 0.0) continue;
+        for (std::size_t l = 0; l < kAtoms; ++l) g[k][l] -= col[k] * col[l];
       }
     }
+  } else {
+    for (std::size_t k = 0; k < kAtoms; ++k)
+      for (std::size_t l = 0; l <= k; ++l) {
+        double gl = 0.0;
+        const std::size_t j1 = std::min(basis.end[k], basis.end[l]);
+        for (std::size_t j = std::max(basis.begin[k], basis.begin[l]); j < j1; ++j)
+          if (mask[j] != 0) gl += atom_at(k, j) * atom_at(l, j);
+        g[k][l] = g[l][k] = gl;
+      }
   }
   std::array<bool, kAtoms> allowed{};
   allowed.fill(true);

@@ -142,6 +142,13 @@ TEST_CASE("Legendre coefficients recover tilt, bending and quarter terms exactly
   CHECK(r.coefficients[2] == Approx(0.0).margin(1e-9));
   CHECK(r.coefficients[3] == Approx(-5.0).margin(1e-9));
   CHECK(r.residual_iu == Approx(0.0).margin(1e-9));
+  // With a third of the fibres invalid (the products over the valid fibres, not the all-fibre
+  // ones less the invalid), the same.
+  for (int j = 0; j < kN; j += 3) valid[static_cast<std::size_t>(j)] = 0;
+  analyse_shape(v, valid, params, r);
+  CHECK(r.coefficients[0] == Approx(10.0).margin(1e-9));
+  CHECK(r.coefficients[1] == Approx(20.0).margin(1e-9));
+  CHECK(r.coefficients[3] == Approx(-5.0).margin(1e-9));
   // P_k(1) = 1: the Legendre polynomials are normalised at the edge.
   for (int k = 0; k <= 7; ++k) CHECK(legendre(k, 1.0) == Approx(1.0));
   CHECK(legendre(2, 0.0) == Approx(-0.5));

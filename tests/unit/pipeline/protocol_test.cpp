@@ -94,11 +94,13 @@ TEST_CASE("the quantitative protocol, one run per experiment, meets its document
   }
 }
 
-TEST_CASE("the emulator's single-defect scenarios get their defect class", "[pipeline][accuracy]") {
-  // defect_mix (centre buckle + wavy edges + tilt, expected herringbone/mixed) is left out: about
-  // a third of its profiles come out as wavy edges (docs/accuracy.md), a known gap.
-  const char* names[] = {"defect_flat", "defect_tilt", "defect_wavy_edge_left", "defect_wavy_edges",
-                         "defect_centre_buckle", "defect_quarter_buckle", "defect_herringbone"};
+TEST_CASE("the emulator's defect scenarios get their defect class", "[pipeline][accuracy]") {
+  // The seven single-defect scenarios and defect_mix (centre buckle + wavy edges + tilt: two or
+  // more kinds, herringbone/mixed). Every profile must be right: the full 30-run figures
+  // (docs/accuracy.md) have no miss on these scenarios.
+  const char* names[] = {"defect_flat",          "defect_tilt",           "defect_wavy_edge_left",
+                         "defect_wavy_edges",    "defect_centre_buckle",  "defect_quarter_buckle",
+                         "defect_herringbone",   "defect_mix"};
   const sim::StripEmulator first(load("defect_flat"), 1);
   const auto lut = geometry::LaserPlaneLut::build(first.camera());
   for (const char* name : names) {

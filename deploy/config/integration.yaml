@@ -5,7 +5,8 @@ interval_m: 2.0            # integration interval along the strip, m
 overlap: 0.0               # 0 none, 0.5 the paper's Fig. 4
 reference: mean            # reference fibre of eq. (1): shortest | centre | mean
 max_gap_m: 0.15            # longest stretch bridged by interpolation (> speed / frame rate)
-head_frames: 3             # frames with the strip that make a head
+head_frames: 3             # frames with the strip, of settled width, that make a head
+head_width_tolerance_mm: 10 # their widths agree within this (mm)
 tail_frames: 10            # frames without the strip that make a tail
 strip_id_prefix: strip     # strip ids "strip-1", "strip-2", ... unless the PLC names the strip
 despike_mm: 3.0            # a fibre this far (mm) from the median of its 9 neighbours is a false point; 0: off

@@ -125,6 +125,13 @@ void StripIntegrator::begin(std::int64_t stamp_ns) noexcept {
   events_.push_back(std::move(e));
 }
 
+void StripIntegrator::restart_head() noexcept {
+  integrator_.begin_strip(strip_id_);
+  width_sum_ = 0.0;
+  width_count_ = 0;
+  length_m_ = 0.0;
+}
+
 void StripIntegrator::feed(const Sampled& s) noexcept {
   integrator_.add_frame(s.seq, s.stamp_ns, s.heights, s.valid, s.x);
   if (s.width_mm > 0.0) {
@@ -202,6 +209,16 @@ void StripIntegrator::add_profile(const StripProfileData& profile) noexcept {
       head_buffer_.clear();
     }
     return;
+  }
+  // A strip's width does not change by a tenth along it: before its first profile, a present
+  // frame that much wider or narrower than the head shows that the "head" was something else (the
+  // roll path's stripe taken for product where its stripe is broken, before the real head came).
+  // The strip's integration starts again from this frame, under the same id.
+  if (present && intervals_ == 0 &&
+      std::fabs((profile.right_edge_mm - profile.left_edge_mm) - head_width_) > 0.1 * head_width_) {
+    restart_head();
+    head_width_ = profile.right_edge_mm - profile.left_edge_mm;
+    ++head_restarts_;
   }
   // A frame without the strip inside a strip is fed with every fibre invalid: the integrator
   // bridges short losses and flags long ones.

@@ -48,6 +48,7 @@ bool load_settings(const std::string& path, Settings& s) {
     fs::flatness::parse_reference(reference, &p.integration.reference);
     p.integration.max_gap_m = config.number("max_gap_m", p.integration.max_gap_m, 0.001, 100);
     p.head_frames = static_cast<int>(config.integer("head_frames", p.head_frames, 1, 1000));
+    p.head_width_tolerance_mm = config.number("head_width_tolerance_mm", p.head_width_tolerance_mm, 0.1, 500);
     p.tail_frames = static_cast<int>(config.integer("tail_frames", p.tail_frames, 1, 1000));
     p.strip_id_prefix = config.string("strip_id_prefix", p.strip_id_prefix);
     p.despike_mm = config.number("despike_mm", p.despike_mm, 0, 1000);
@@ -176,13 +177,15 @@ int main(int argc, char** argv) {
     // Counters written by the worker and read by the health thread; the integrator's own counters
     // are copied into atomics by the worker after each frame (the integrator is not thread-safe).
     std::atomic<std::uint64_t> published{0}, flagged{0}, events{0};
-    std::atomic<std::uint64_t> speed_invalid{0}, speed_rejected{0}, frames_rejected{0}, spikes{0}, strips{0};
+    std::atomic<std::uint64_t> speed_invalid{0}, speed_rejected{0}, frames_rejected{0}, spikes{0}, strips{0},
+        head_restarts{0};
     auto copy_integrator_counters = [&] {
       speed_invalid = integrator.speed_invalid();
       speed_rejected = integrator.integrator().speed_rejected();
       frames_rejected = integrator.integrator().frames_rejected();
       spikes = integrator.spikes_rejected();
       strips = integrator.strips();
+      head_restarts = integrator.head_restarts();
     };
     health.on_report([&](fs::dds::HealthPublisher& h) {
       h.set_counter("strip_profiles_received", strip_profiles.received());
@@ -196,6 +199,7 @@ int main(int argc, char** argv) {
       h.set_counter("profiles_published", published.load());
       h.set_counter("profiles_flagged", flagged.load());
       h.set_counter("strips", strips.load());
+      h.set_counter("head_restarts", head_restarts.load());
       h.set_counter("strip_events", events.load());
     });
     health.set_state(fs::dds::ServiceState::kOk);

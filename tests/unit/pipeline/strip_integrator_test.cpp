@@ -38,7 +38,7 @@ TEST_CASE("a strip begins where its width has settled, not while its head is see
   params.head_width_tolerance_mm = 10.0;
   StripIntegrator integ(params);
   std::uint64_t seq = 0;
-  for (int k = 0; k < 60; ++k) integ.add_speed(1'000'000'000LL + k * 20'000'000LL, 1.0, true);
+  for (int k = 0; k < 20; ++k) integ.add_speed(1'000'000'000LL + k * 20'000'000LL, 1.0, true);
   // The head: 900, 1100, 1300, 1450 mm seen, then the full 1500 mm.
   for (double w : {900.0, 1100.0, 1300.0, 1450.0}) integ.add_profile(frame(seq++, -w / 2, w / 2));
   StripEventData e;
@@ -53,4 +53,32 @@ TEST_CASE("a strip begins where its width has settled, not while its head is see
   params.head_width_tolerance_mm = 0.0;
   CHECK_FALSE(params.validate(&why));
   CHECK(why.find("head_width_tolerance_mm") != std::string::npos);
+}
+
+TEST_CASE("a strip whose width jumps before its first profile starts its integration again",
+          "[pipeline]") {
+  // 500 mm of roll path taken for product (its stripe broken by a reflection) for 20 frames, then
+  // the real 1500 mm strip: the first profile must come from the real strip only.
+  StripIntegratorParams params;
+  params.integration.interval_m = 0.5;
+  StripIntegrator integ(params);
+  std::uint64_t seq = 0;
+  auto add = [&](double left, double right) {
+    const StripProfileData f = frame(seq++, left, right);
+    integ.add_speed(f.stamp_ns, 1.0, true);
+    integ.add_profile(f);
+  };
+  for (int k = 0; k < 20; ++k) add(-40.0, 460.0);
+  const std::int64_t real_head = frame(seq, -750.0, 750.0).stamp_ns;
+  for (int k = 0; k < 40; ++k) add(-750.0, 750.0);
+  CHECK(integ.head_restarts() == 1);
+  flatness::FlatnessProfile p;
+  REQUIRE(integ.pop_profile(p));
+  CHECK(p.start_stamp_ns >= real_head);
+  // Every fibre lies on the real strip: fibre 0 near its left edge.
+  REQUIRE_FALSE(p.fibre_x_mm.empty());
+  CHECK(p.fibre_x_mm.front() < -600.0F);
+  // Once a profile is out, a width change is the tracker's business, not a new head.
+  for (int k = 0; k < 5; ++k) add(-600.0, 600.0);
+  CHECK(integ.head_restarts() == 1);
 }

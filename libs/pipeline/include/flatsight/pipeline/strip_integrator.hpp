@@ -76,6 +76,9 @@ class StripIntegrator {
   bool strip_active() const { return active_; }
   const std::string& strip_id() const { return strip_id_; }
   std::uint64_t frames() const { return frames_; }
+  /// Strips whose integration started again before their first profile because their width
+  /// jumped (what was taken for the head was not the strip; see add_profile).
+  std::uint64_t head_restarts() const { return head_restarts_; }
   std::uint64_t speed_invalid() const { return speed_invalid_; }
   /// Fibre heights rejected by the despike test since construction.
   std::uint64_t spikes_rejected() const { return spikes_rejected_; }
@@ -95,6 +98,7 @@ class StripIntegrator {
   void begin(std::int64_t stamp_ns) noexcept;
   void end(std::int64_t stamp_ns) noexcept;
   void feed(const Sampled& s) noexcept;
+  void restart_head() noexcept;
   void drain() noexcept;
 
   StripIntegratorParams params_;
@@ -111,7 +115,8 @@ class StripIntegrator {
   int present_run_ = 0;
   int absent_run_ = 0;
   std::deque<Sampled> head_buffer_;
-  double head_width_ = 0.0;  // tracked width of the last frame in head_buffer_
+  double head_width_ = 0.0;  // tracked width of the last frame in head_buffer_ (then: the head's)
+  std::uint64_t head_restarts_ = 0;
   std::deque<std::pair<std::int64_t, double>> speed_history_;
   Sampled scratch_;
   // Strip summary.

@@ -84,7 +84,7 @@ struct ShapeParams {
   /// second defect it must see. On the emulator's single-defect scenarios the other shapes stay
   /// below 0.03 of the defect (0.08 at 5 I-units with image noise); a centre buckle of 25 I beside
   /// wavy edges of 35 I shows, in a 2 m interval whose partial waves catch little of its 1.3 m
-  /// waves, at 0.23 to 0.38 of the edges. So a wavy edge with a tilt of a tenth of its I-units is
+  /// waves, at 0.23 to 0.41 of the edges. So a wavy edge with a tilt of a tenth of its I-units is
   /// still a wavy edge (the tilt is the leveling's side matter), while a tilt of 40 % beside a
   /// quarter buckle makes it mixed. (0, 1].
   double mixed_share = 0.15;

@@ -1,4 +1,5 @@
 // flatsight flatness: flatness profiles (eq. 9, 1, 2) from per-fibre heights measured by anything.
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -44,6 +45,7 @@ void add_flatness_verb(CLI::App& app, int& exit_code) {
     double interval_m = 2.0;
     double overlap = 0.0;
     double max_gap_m = 0.15;
+    double laser_angle_deg = 0.0;
   };
   auto o = std::make_shared<Options>();
   const flatness::IntegrationParams defaults;
@@ -65,6 +67,13 @@ void add_flatness_verb(CLI::App& app, int& exit_code) {
   verb->add_option("--max-gap-m", o->max_gap_m,
                    "longest stretch along the strip bridged by interpolation, m (must exceed speed/fps)")
       ->capture_default_str();
+  verb->add_option("--laser-angle-deg", o->laser_angle_deg,
+                   "laser plane's angle from the vertical, degrees, when the heights were measured by a\n"
+                   "laser line (laser_plane.angle_deg of the extraction's calibration.yaml): a point at\n"
+                   "height z lies z tan(angle) behind the line on the strip. 0: heights already at their\n"
+                   "positions along the strip")
+      ->check(CLI::Range(0.0, 80.0))
+      ->capture_default_str();
   verb->add_option("--strip-id", o->strip_id, "strip id put in the profiles (default: the input file's stem)");
   verb->add_option("--summary", o->summary,
                    "also write one CSV row per interval: defect class, shape coefficients c1.. (Legendre:\n"
@@ -75,6 +84,7 @@ void add_flatness_verb(CLI::App& app, int& exit_code) {
     params.interval_m = o->interval_m;
     params.overlap = o->overlap;
     params.max_gap_m = o->max_gap_m;
+    params.laser_tan = std::tan(o->laser_angle_deg * 3.14159265358979323846 / 180.0);
     flatness::parse_reference(o->reference, &params.reference);
 
     flatness::HeightsTable table;

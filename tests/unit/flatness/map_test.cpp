@@ -159,7 +159,7 @@ TEST_CASE("the flatsight flatness and map verbs run end to end and report bad in
     return;
   }
   const fs::path d = temp_dir();
-  write_file(d / "h.csv", heights_csv(4.01));
+  write_file(d / "h.csv", heights_csv(4.05));  // past 4 m + the 45-degree lag of 4.5 mm heights
   const std::string base = exe.string() + " flatness --heights " + (d / "h.csv").string() + " --out " +
                            (d / "p.csv").string() + " --interval-m 1 --reference shortest";
   CHECK(std::system((base + " >/dev/null 2>&1").c_str()) == 0);
@@ -167,6 +167,37 @@ TEST_CASE("the flatsight flatness and map verbs run end to end and report bad in
   std::string error;
   REQUIRE(read_profiles_csv((d / "p.csv").string(), m, &error));
   CHECK(m.rows() == 4);
+  // The laser angle moves each sample to its material position (the library's laser_tan): the
+  // 6 mm, 1 m waves of fibre 3 come out differently at 45 degrees than with none.
+  const std::string at45 = exe.string() + " flatness --heights " + (d / "h.csv").string() + " --out " +
+                           (d / "p45.csv").string() + " --interval-m 1 --reference shortest --laser-angle-deg 45";
+  CHECK(std::system((at45 + " >/dev/null 2>&1").c_str()) == 0);
+  FlatnessMap m45;
+  REQUIRE(read_profiles_csv((d / "p45.csv").string(), m45, &error));
+  REQUIRE(m45.rows() == m.rows());
+  {
+    IntegrationParams lp;
+    lp.fibre_count = 4;
+    lp.interval_m = 1.0;
+    lp.reference = ReferenceFibre::kShortest;
+    lp.laser_tan = 1.0;
+    HeightsTable t;
+    REQUIRE(read_heights_csv((d / "h.csv").string(), t, &error));
+    FlatnessIntegrator integ(lp);
+    integ.begin_strip("h");
+    std::vector<FlatnessProfile> lib;
+    for (std::size_t i = 0; i < t.rows.size(); ++i) {
+      integ.add_speed(t.rows[i].stamp_ns, t.rows[i].speed_mps);
+      integ.add_frame(i, t.rows[i].stamp_ns, t.rows[i].heights_mm, t.rows[i].valid);
+      FlatnessProfile p;
+      while (integ.pop_profile(p)) lib.push_back(p);
+    }
+    REQUIRE(lib.size() == m45.rows());
+    // 9 significant digits in the file.
+    for (std::size_t r = 0; r < lib.size(); ++r)
+      CHECK(m45.iunits[r * 4 + 3] == Approx(lib[r].iunits[3]).margin(1e-6));
+    CHECK(std::fabs(m45.iunits[3] - m.iunits[3]) > 1e-3);
+  }
   const std::string map_cmd = exe.string() + " map " + (d / "p.csv").string() + " --png " + (d / "m.png").string();
   CHECK(std::system((map_cmd + " >/dev/null 2>&1").c_str()) == 0);
   CHECK(fs::exists(d / "m.png"));

@@ -7,4 +7,5 @@ calibration: /etc/flatsight/calibration.yaml
 # stripe_params: /etc/flatsight/stripe.yaml
 queue_depth: 8             # frames waiting for the worker; beyond, the oldest is dropped (counted)
 min_surface_columns: 20    # columns of stripe on the product that make the strip present
+min_product_height_mm: 0.2 # product lower than this (median, mm) is the roll path; 0 for foil
 edge_smoothing: 0.5        # weight of a new edge measurement in the lateral tracking

@@ -1,5 +1,6 @@
 #include "flatsight/pipeline/frame_processor.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -15,6 +16,8 @@ bool FrameProcessorParams::validate(std::string* error) const {
   if (min_surface_columns < 1) return fail("min_surface_columns: expected an integer >= 1");
   if (!(min_span_fraction >= 0.0 && min_span_fraction <= 1.0))
     return fail("min_span_fraction: expected a number in [0, 1]");
+  if (!(min_product_height_mm >= 0.0) || !std::isfinite(min_product_height_mm))
+    return fail("min_product_height_mm: expected a number >= 0");
   return true;
 }
 
@@ -86,6 +89,21 @@ bool FrameProcessor::process(const cv::Mat& image, std::uint64_t seq, std::int64
                     last >= first && last - first + 1 >= params_.min_surface_columns &&
                     out.valid[static_cast<std::size_t>(first)] != 0 &&
                     out.valid[static_cast<std::size_t>(last)] != 0;
+    // Product at roll level is the roll path, its stripe broken (see min_product_height_mm).
+    if (measured && params_.min_product_height_mm > 0.0) {
+      product_z_.clear();
+      for (int c = first; c <= last; ++c) {
+        const auto& p = result_.points[static_cast<std::size_t>(c)];
+        if (p.state == stripe::PointState::kMeasured && p.region == stripe::PointRegion::kSurface &&
+            out.valid[static_cast<std::size_t>(c)] != 0)
+          product_z_.push_back(out.z_mm[static_cast<std::size_t>(c)]);
+      }
+      if (!product_z_.empty()) {
+        const auto mid = product_z_.begin() + static_cast<std::ptrdiff_t>(product_z_.size() / 2);
+        std::nth_element(product_z_.begin(), mid, product_z_.end());
+        measured = *mid >= params_.min_product_height_mm;
+      }
+    }
     // Once a strip is tracked, a frame whose product spans less than `min_span_fraction` of its
     // width is not that strip (false points between the roll-path limits after its tail).
     if (measured && tracker_.edges().valid) {

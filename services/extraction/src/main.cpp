@@ -31,6 +31,7 @@ struct Settings {
   std::string stripe_params;
   int queue_depth = 8;
   int min_surface_columns = 20;
+  double min_product_height_mm = 0.2;
   double edge_smoothing = 0.5;
 };
 
@@ -44,6 +45,7 @@ bool load_settings(const std::string& path, Settings& s) {
     s.queue_depth = static_cast<int>(config.integer("queue_depth", s.queue_depth, 1, 256));
     s.min_surface_columns =
         static_cast<int>(config.integer("min_surface_columns", s.min_surface_columns, 1, 4096));
+    s.min_product_height_mm = config.number("min_product_height_mm", s.min_product_height_mm, 0.0, 100.0);
     s.edge_smoothing = config.number("edge_smoothing", s.edge_smoothing, 0.01, 1.0);
     if (s.calibration.empty()) config.fail("calibration", "the path of a calibration.yaml", "nothing");
     config.reject_unknown_keys();
@@ -76,6 +78,7 @@ int main(int argc, char** argv) {
 
   fs::pipeline::FrameProcessorParams params;
   params.min_surface_columns = settings.min_surface_columns;
+  params.min_product_height_mm = settings.min_product_height_mm;
   params.tracking.smoothing = settings.edge_smoothing;
   std::string error;
   if (!settings.stripe_params.empty() &&

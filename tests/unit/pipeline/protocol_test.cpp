@@ -116,3 +116,28 @@ TEST_CASE("the emulator's defect scenarios get their defect class", "[pipeline][
     }
   }
 }
+
+TEST_CASE("after a strip's tail under a degraded laser, the broken roll-path stripe is no strip",
+          "[pipeline][accuracy]") {
+  // Laser gaps break the roll path's stripe after the tail; the part between the gaps was taken
+  // for product at roll level, and the 5 m strip never ended (74 profiles in 3000 frames).
+  const sim::Scenario s = load("adverse_laser_degradation");
+  const sim::StripEmulator first(s, s.seed);
+  const auto lut = geometry::LaserPlaneLut::build(first.camera());
+  for (std::uint64_t seed : {1000U, 1001U, 1002U}) {
+    sim::Scenario c = s;
+    c.strip.length_m = 5.0;
+    c.strip.head_gap_m = 0.1;
+    pipeline::EmulatedRunParams params;
+    params.lut = &lut;
+    params.max_frames = 600;  // 30 m: the strip (5 m) must have ended long before
+    const auto r = pipeline::run_emulated(c, seed, params);
+    INFO("seed " << seed << ": " << r.message);
+    REQUIRE(r.ok);
+    CHECK(r.frames < 200);
+    CHECK(r.profiles.size() == 2);
+    int tails = 0;
+    for (const auto& e : r.events) tails += e.kind == pipeline::StripEventData::Kind::kTailOut ? 1 : 0;
+    CHECK(tails == 1);
+  }
+}

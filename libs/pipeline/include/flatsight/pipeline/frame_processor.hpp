@@ -48,6 +48,11 @@ struct FrameProcessorParams {
   /// the tracked width for the frame to show that strip (and to feed the tracker); less is false
   /// points (spots, reflections) between the roll-path limits after the tail. [0, 1].
   double min_span_fraction = 0.5;
+  /// Product whose median height above the roll path (over its measured columns) is below this
+  /// is the roll path itself, taken for product where its stripe is broken (laser gaps,
+  /// reflections): no strip in that frame. A strip lies on the rolls at least its thickness high.
+  /// mm, >= 0; 0 disables (products thinner than this: foil).
+  double min_product_height_mm = 0.2;
   bool validate(std::string* error) const;
 };
 
@@ -75,6 +80,7 @@ class FrameProcessor {
   stripe::EdgeTracker tracker_;
   stripe::ExtractionResult result_;
   std::vector<float> rows_;
+  std::vector<float> product_z_;  // scratch: heights of the product's measured columns
   std::vector<geometry::LaserPointF> mapped_;
 };
 

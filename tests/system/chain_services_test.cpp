@@ -72,6 +72,13 @@ TEST_CASE("acquisition, extraction and integration over DDS produce the flatness
       if ((s.quality_flags() & fs::idl::QUALITY_INTERVAL_INVALID) == 0) {
         ++usable;
         largest = std::max(largest, s.max_iunits());
+        // The counts behind the quality flags travel with the profile: a usable profile covers
+        // at least min_coverage (0.9) of its interval, its defect score is a fraction.
+        CHECK(s.coverage() >= 0.9f);
+        CHECK(s.coverage() <= 1.0f);
+        CHECK(s.defect_score() >= 0.0f);
+        CHECK(s.defect_score() <= 1.0f);
+        CHECK(s.fibres_invalid() <= 200U);
       }
     }
     while (auto e = events.pop_for(std::chrono::milliseconds(0))) {

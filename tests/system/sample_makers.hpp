@@ -87,6 +87,13 @@ inline void make_sample(idl::FlatnessProfile& p, int i) {
   p.max_iunits(19.5f);
   p.quality_flags(idl::QUALITY_FRAME_GAP | idl::QUALITY_FIBRES_INTERPOLATED);
   p.quality(0.94f);
+  p.coverage(0.98f);
+  p.points_interpolated(static_cast<std::uint32_t>(3 + i));
+  p.points_despiked(static_cast<std::uint32_t>(i % 5));
+  p.fibres_invalid(12);
+  p.rigid_motion_mm(0.35f);
+  p.rigid_reference_fibres(40);
+  p.defect_score(0.7f);
 }
 inline int index_of(const idl::FlatnessProfile& p) { return static_cast<int>(p.interval()); }
 

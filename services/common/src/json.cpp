@@ -145,7 +145,14 @@ json to_json(const idl::FlatnessProfile& p) {
           {"defect", name_of(p.defect())},
           {"max_iunits", number(p.max_iunits())},
           {"quality_flags", p.quality_flags()},
-          {"quality", number(p.quality())}};
+          {"quality", number(p.quality())},
+          {"coverage", number(p.coverage())},
+          {"points_interpolated", p.points_interpolated()},
+          {"points_despiked", p.points_despiked()},
+          {"fibres_invalid", p.fibres_invalid()},
+          {"rigid_motion_mm", number(p.rigid_motion_mm())},
+          {"rigid_reference_fibres", p.rigid_reference_fibres()},
+          {"defect_score", number(p.defect_score())}};
 }
 
 json to_json(const idl::StripEvent& e) {

@@ -57,6 +57,13 @@ void to_idl(const flatness::FlatnessProfile& in, idl::FlatnessProfile& out) {
   out.max_iunits(finite_or_zero(in.max_iunits));
   out.quality_flags(in.quality.flags);
   out.quality(finite_or_zero(in.quality.fibre_valid_fraction));
+  out.coverage(finite_or_zero(in.quality.coverage));
+  out.points_interpolated(in.quality.points_interpolated);
+  out.points_despiked(in.quality.points_despiked);
+  out.fibres_invalid(in.quality.fibres_invalid);
+  out.rigid_motion_mm(finite_or_zero(in.rigid_motion_mm));
+  out.rigid_reference_fibres(in.rigid_reference_fibres);
+  out.defect_score(finite_or_zero(in.defect_score));
 }
 
 void to_idl(const pipeline::StripEventData& in, idl::StripEvent& out) {

@@ -2,6 +2,7 @@
 // integration, producing flatness profiles, strip events and the strip's map.
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -78,7 +79,8 @@ TEST_CASE("acquisition, extraction and integration over DDS produce the flatness
         CHECK(s.coverage() <= 1.0f);
         CHECK(s.defect_score() >= 0.0f);
         CHECK(s.defect_score() <= 1.0f);
-        CHECK(s.fibres_invalid() <= 200U);
+        // quality is the fraction of valid fibres: the count of invalid ones says the same.
+        CHECK(s.fibres_invalid() == static_cast<std::uint32_t>(std::lround(200.0 * (1.0 - s.quality()))));
       }
     }
     while (auto e = events.pop_for(std::chrono::milliseconds(0))) {

@@ -43,6 +43,10 @@ TEST_CASE("flatsight echo prints as JSON a sample published by another process",
   CHECK(out.find("\"strip_id\":\"COIL-1000\"") != std::string::npos);
   CHECK(out.find("\"strip_id\":\"COIL-1001\"") != std::string::npos);
   CHECK(out.find("\"defect\":\"QUARTER_BUCKLE\"") != std::string::npos);
+  // The counts behind the quality flags (sample_makers.hpp: 12 invalid fibres, 40 flat ones).
+  CHECK(out.find("\"fibres_invalid\":12") != std::string::npos);
+  CHECK(out.find("\"rigid_reference_fibres\":40") != std::string::npos);
+  CHECK(out.find("\"coverage\":0.98") != std::string::npos);
   writer.wait(20);
 }
 

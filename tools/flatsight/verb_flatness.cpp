@@ -1,5 +1,4 @@
 // flatsight flatness: flatness profiles (eq. 9, 1, 2) from per-fibre heights measured by anything.
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -7,6 +6,7 @@
 #include <string>
 
 #include "flatsight/flatness/integration.hpp"
+#include "flatsight/geometry/camera_model.hpp"
 #include "flatsight/flatness/map.hpp"
 #include "verbs.hpp"
 
@@ -84,7 +84,7 @@ void add_flatness_verb(CLI::App& app, int& exit_code) {
     params.interval_m = o->interval_m;
     params.overlap = o->overlap;
     params.max_gap_m = o->max_gap_m;
-    params.laser_tan = std::tan(o->laser_angle_deg * 3.14159265358979323846 / 180.0);
+    params.laser_tan = geometry::LaserPlane{o->laser_angle_deg, 0.0}.tan_angle();
     flatness::parse_reference(o->reference, &params.reference);
 
     flatness::HeightsTable table;

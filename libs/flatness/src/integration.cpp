@@ -42,59 +42,55 @@ double material_lag_m(const double* heights_mm, const std::uint8_t* valid, std::
 }
 
 
-// The stretch of [a, b] that every fibre was measured on. Where the data start inside the
-// interval (a strip's head) or end inside it (its tail), each fibre's trace starts and ends where
-// its own first and last samples lit the strip: up to a frame spacing apart, and with an oblique
-// laser up to k_tan * h behind the line. Integrating each fibre over its own stretch would compare
-// fibres over different material (at a head, 16 I-units on a 320 I-unit herringbone); the profile
-// covers the stretch common to them all. Only where the data start or end inside the interval: a
-// fibre missing at the first row of an ordinary window is bridged by eq. (9) like any other gap.
-// Fibres first (last) seen more than `gap` from the end of the data are left out here: eq. (9)
-// makes them invalid.
-void common_material_span(const FrameWindow& w, double k_tan, double gap, double& a, double& b) {
+// The strip's head (w.strip_start): each fibre's trace starts where its own first sample lit the
+// strip -- up to a frame spacing apart, and with an oblique laser up to k_tan * h behind the line.
+// Integrating each from there would compare fibres over different material (a fibre held flat
+// over what the others measured), so the interval starts at the latest of those starts. Fibres
+// first seen more than `gap` after the data start are left out here (eq. (9) makes them invalid).
+// `seen` is scratch (n bytes).
+double strip_start_material(const FrameWindow& w, double k_tan, double gap, double a,
+                            std::vector<std::uint8_t>& seen) {
   const std::size_t n = static_cast<std::size_t>(w.fibre_count);
   const std::size_t f = w.frames.size();
-  if (f == 0 || n == 0) return;
+  if (!w.strip_start || f == 0 || n == 0) return a;
   const double* h = w.heights_mm.data();
   const std::uint8_t* v = w.valid.data();
-  auto material = [&](std::size_t i, std::size_t j) { return w.frames[i].s_m - k_tan * h[i * n + j]; };
-  auto any_valid = [&](std::size_t i) { return std::any_of(v + i * n, v + (i + 1) * n, [](std::uint8_t x) { return x != 0; }); };
-  // The data: from the first row with a valid sample to the last (rows fed while the strip is
-  // away have none).
-  std::size_t first = 0;
-  while (first < f && !any_valid(first)) ++first;
-  if (first == f) return;
-  std::size_t last = f - 1;
-  while (!any_valid(last)) --last;
-  // Whether every fibre of row i lit material on the given side of x (<= x: before, else after).
-  auto row_beyond = [&](std::size_t i, double x, bool before) {
-    if (std::memchr(v + i * n, 0, n) != nullptr) return false;
+  seen.assign(n, 0);
+  const double start = w.frames[0].s_m;
+  for (std::size_t i = 0; i < f && w.frames[i].s_m <= start + gap; ++i)
     for (std::size_t j = 0; j < n; ++j) {
-      const double m = material(i, j);
-      if (before ? !(m <= x) : !(m >= x)) return false;
+      if (seen[j] != 0 || v[i * n + j] == 0) continue;
+      seen[j] = 1;
+      a = std::max(a, w.frames[i].s_m - k_tan * h[i * n + j]);
     }
-    return true;
-  };
-  thread_local std::vector<std::uint8_t> seen;
-  if (w.frames[first].s_m >= a - kReachM && !row_beyond(first, a + kReachM, true)) {
-    seen.assign(n, 0);
-    for (std::size_t i = first; i < f && w.frames[i].s_m <= w.frames[first].s_m + gap; ++i)
-      for (std::size_t j = 0; j < n; ++j) {
-        if (seen[j] != 0 || v[i * n + j] == 0) continue;
-        seen[j] = 1;
-        a = std::max(a, material(i, j));
-      }
-  }
-  if (w.frames[last].s_m - material_lag_m(h + last * n, v + last * n, n, k_tan) < b - kReachM &&
-      !row_beyond(last, b - kReachM, false)) {
-    seen.assign(n, 0);
-    for (std::size_t i = last + 1; i-- > first && w.frames[i].s_m >= w.frames[last].s_m - gap;)
-      for (std::size_t j = 0; j < n; ++j) {
-        if (seen[j] != 0 || v[i * n + j] == 0) continue;
-        seen[j] = 1;
-        b = std::min(b, material(i, j));
-      }
-  }
+  return a;
+}
+
+// The strip's tail (w.strip_end), the same at the other end: each fibre's trace ends at its own
+// last sample; the interval ends at the earliest of those ends.
+double strip_end_material(const FrameWindow& w, double k_tan, double gap, double b,
+                          std::vector<std::uint8_t>& seen) {
+  const std::size_t n = static_cast<std::size_t>(w.fibre_count);
+  const std::size_t f = w.frames.size();
+  if (!w.strip_end || f == 0 || n == 0) return b;
+  const double* h = w.heights_mm.data();
+  const std::uint8_t* v = w.valid.data();
+  std::size_t last = f;
+  for (std::size_t i = f; i-- > 0;)
+    if (std::any_of(v + i * n, v + (i + 1) * n, [](std::uint8_t x) { return x != 0; })) {
+      last = i;
+      break;
+    }
+  if (last == f) return b;
+  seen.assign(n, 0);
+  const double end = w.frames[last].s_m;
+  for (std::size_t i = last + 1; i-- > 0 && w.frames[i].s_m >= end - gap;)
+    for (std::size_t j = 0; j < n; ++j) {
+      if (seen[j] != 0 || v[i * n + j] == 0) continue;
+      seen[j] = 1;
+      b = std::min(b, w.frames[i].s_m - k_tan * h[i * n + j]);
+    }
+  return b;
 }
 
 }  // namespace
@@ -456,8 +452,9 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
   }
   // A sample far from the mean of its two neighbours in time, which agree with each other, is a
   // false stripe point (a streak or a reflection linked into the stripe): left out (bridged). The
-  // first and last rows (a head, a tail) have neighbours on one side only: a sample there is false
-  // when it is far from the next sample and the next two agree.
+  // strip's first row (its head) has neighbours on one side only: a sample there is false when it
+  // is far from the next sample and the next two agree. (The first and last rows of any other
+  // window have neighbours outside it, and are judged in the windows that hold them.)
   if (params.trace_despike_mm > 0.0 && f >= 3) {
     const double* hh = w.heights_mm.data();
     const std::uint8_t* vv = w.valid.data();
@@ -500,7 +497,7 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
         if (d > tol && d > 3.0 * std::fabs(hq - hp)) drop(c);
       }
     }
-    // One-sided, at both ends: row r, its neighbour r + step and the next one r + 2 step.
+    // One-sided: row r, its neighbour `near` and the next one `far`.
     auto ends = [&](std::size_t r, std::size_t near, std::size_t far) {
       for (std::size_t j = 0; j < n; ++j) {
         const std::size_t c = r * n + j, c1 = near * n + j, c2 = far * n + j;
@@ -509,14 +506,14 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
         if (d > tol && d > 3.0 * std::fabs(hh[c1] - hh[c2])) drop(c);
       }
     };
-    ends(0, 1, 2);
-    ends(f - 1, f - 2, f - 3);
+    if (w.strip_start) ends(0, 1, 2);
     if (dv != nullptr) w.valid = std::span<const std::uint8_t>(scratch.despiked.data(), scratch.despiked.size());
   }
-  // At a head or a tail: only the material every fibre was measured on, false points left out
+  // At the strip's head and tail: only the material every fibre was measured on, false points left out
   // (coverage stays relative to the interval asked for).
   const double nominal_length = b - a;
-  common_material_span(w, params.laser_tan * 1e-3, params.max_gap_m, a, b);
+  a = std::min(b, strip_start_material(w, params.laser_tan * 1e-3, params.max_gap_m, a, scratch.have_prev));
+  b = std::max(a, strip_end_material(w, params.laser_tan * 1e-3, params.max_gap_m, b, scratch.have_prev));
   out.start_m = a;
   out.end_m = b;
   if (!(b > a)) {
@@ -888,6 +885,7 @@ void FlatnessIntegrator::begin_strip(std::string strip_id) {
   valid_.clear();
   xs_.clear();
   has_x_ = false;
+  trimmed_ = false;
   have_frame_ = false;
   have_prev_ = false;
   last_s_m_ = 0.0;
@@ -992,6 +990,7 @@ FrameStatus FlatnessIntegrator::add_frame(std::uint64_t seq, std::int64_t stamp_
 void FlatnessIntegrator::end_strip() noexcept {
   if (!started_) return;
   resolve_pending(true);
+  complete_intervals(true);  // an interval whose end the strip's tail left in rows without data
   started_ = false;
 }
 
@@ -1134,7 +1133,7 @@ void FlatnessIntegrator::integrate_frame(const Pending& p, double v, bool missin
   trim();
 }
 
-void FlatnessIntegrator::complete_intervals() noexcept {
+void FlatnessIntegrator::complete_intervals(bool strip_end) noexcept {
   const std::size_t n = static_cast<std::size_t>(n_);
   while (!records_.empty()) {
     const double a = static_cast<double>(next_interval_) * step_m_;
@@ -1153,6 +1152,27 @@ void FlatnessIntegrator::complete_intervals() noexcept {
     std::size_t hi = static_cast<std::size_t>(
         std::lower_bound(records_.begin(), records_.end(), b - kReachM, by_s) - records_.begin());
     while (hi + 1 < records_.size() && !passed(hi)) ++hi;
+    // The interval's end inside a loss of every fibre (rows fed while the strip is away): wait
+    // for valid data past it (then the loss is bridged like any other) or for the strip's end
+    // (then it is the strip's tail).
+    auto any_valid = [&](std::size_t row) {
+      return std::any_of(valid_.begin() + static_cast<std::ptrdiff_t>(row * n),
+                         valid_.begin() + static_cast<std::ptrdiff_t>((row + 1) * n),
+                         [](std::uint8_t x) { return x != 0; });
+    };
+    bool tail = false;
+    if (!any_valid(hi)) {
+      std::size_t k = hi;
+      while (k + 1 < records_.size() && !(any_valid(k) && passed(k))) ++k;
+      if (any_valid(k) && passed(k)) {
+        hi = k;
+      } else if (strip_end) {
+        hi = records_.size() - 1;
+        tail = true;
+      } else {
+        break;
+      }
+    }
     const std::size_t cnt = hi - lo + 1;
     FrameWindow w;
     w.frames = std::span<const FrameRecord>(records_.data() + lo, cnt);
@@ -1160,6 +1180,8 @@ void FlatnessIntegrator::complete_intervals() noexcept {
     w.valid = std::span<const std::uint8_t>(valid_.data() + lo * n, cnt * n);
     if (has_x_) w.fibre_x_mm = std::span<const float>(xs_.data() + lo * n, cnt * n);
     w.fibre_count = n_;
+    w.strip_start = lo == 0 && !trimmed_;
+    w.strip_end = tail;
     done_.emplace_back();
     FlatnessProfile& prof = done_.back();
     compute_profile(w, next_interval_, a, b, params_, scratch_, prof);
@@ -1180,6 +1202,7 @@ void FlatnessIntegrator::trim() noexcept {
   const std::size_t cap = static_cast<std::size_t>(params_.max_frames_per_interval);
   if (records_.size() > cap) drop = std::max(drop, records_.size() - cap);
   if (drop == 0 || (drop < 64 && records_.size() < cap)) return;
+  if (drop > 0) trimmed_ = true;
   records_.erase(records_.begin(), records_.begin() + static_cast<std::ptrdiff_t>(drop));
   heights_.erase(heights_.begin(), heights_.begin() + static_cast<std::ptrdiff_t>(drop * n));
   valid_.erase(valid_.begin(), valid_.begin() + static_cast<std::ptrdiff_t>(drop * n));

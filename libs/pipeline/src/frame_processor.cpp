@@ -1,6 +1,5 @@
 #include "flatsight/pipeline/frame_processor.hpp"
 
-#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -89,20 +88,19 @@ bool FrameProcessor::process(const cv::Mat& image, std::uint64_t seq, std::int64
                     last >= first && last - first + 1 >= params_.min_surface_columns &&
                     out.valid[static_cast<std::size_t>(first)] != 0 &&
                     out.valid[static_cast<std::size_t>(last)] != 0;
-    // Product at roll level is the roll path, its stripe broken (see min_product_height_mm).
+    // Product at roll level is the roll path, its stripe broken (see min_product_height_mm): its
+    // median height is below the threshold exactly when more than half its measured columns are.
     if (measured && params_.min_product_height_mm > 0.0) {
-      product_z_.clear();
+      int columns = 0, below = 0;
       for (int c = first; c <= last; ++c) {
         const auto& p = result_.points[static_cast<std::size_t>(c)];
-        if (p.state == stripe::PointState::kMeasured && p.region == stripe::PointRegion::kSurface &&
-            out.valid[static_cast<std::size_t>(c)] != 0)
-          product_z_.push_back(out.z_mm[static_cast<std::size_t>(c)]);
+        if (p.state != stripe::PointState::kMeasured || p.region != stripe::PointRegion::kSurface ||
+            out.valid[static_cast<std::size_t>(c)] == 0)
+          continue;
+        ++columns;
+        below += out.z_mm[static_cast<std::size_t>(c)] < params_.min_product_height_mm ? 1 : 0;
       }
-      if (!product_z_.empty()) {
-        const auto mid = product_z_.begin() + static_cast<std::ptrdiff_t>(product_z_.size() / 2);
-        std::nth_element(product_z_.begin(), mid, product_z_.end());
-        measured = *mid >= params_.min_product_height_mm;
-      }
+      if (columns > 0) measured = 2 * below <= columns;
     }
     // Once a strip is tracked, a frame whose product spans less than `min_span_fraction` of its
     // width is not that strip (false points between the roll-path limits after its tail).

@@ -182,24 +182,19 @@ void StripIntegrator::add_profile(const StripProfileData& profile) noexcept {
   // between the roll-path limits, or the last columns of a passing tail).
   const bool present = profile.strip_present &&
                        profile.right_edge_mm - profile.left_edge_mm >= params_.layout.min_width_mm;
-  if (present) {
-    ++present_run_;
-    absent_run_ = 0;
-  } else {
-    ++absent_run_;
-    present_run_ = 0;
-  }
+  absent_run_ = present ? 0 : absent_run_ + 1;
   if (!active_) {
     if (!present) {
       head_buffer_.clear();
       return;
     }
-    // A head whose width still changes starts again from this frame.
+    // A head whose width still changes (against the first frame of the run) starts again from
+    // this frame.
     const double width = profile.right_edge_mm - profile.left_edge_mm;
-    if (!head_buffer_.empty() && std::fabs(width - head_width_) > params_.head_width_tolerance_mm) {
+    if (head_buffer_.empty() || std::fabs(width - head_width_) > params_.head_width_tolerance_mm) {
       head_buffer_.clear();
+      head_width_ = width;
     }
-    head_width_ = width;
     Sampled s;
     sample(profile, true, s);
     head_buffer_.push_back(std::move(s));
@@ -213,9 +208,12 @@ void StripIntegrator::add_profile(const StripProfileData& profile) noexcept {
   // A strip's width does not change by a tenth along it: before its first profile, a present
   // frame that much wider or narrower than the head shows that the "head" was something else (the
   // roll path's stripe taken for product where its stripe is broken, before the real head came).
-  // The strip's integration starts again from this frame, under the same id.
+  // The strip's integration starts again from this frame, under the same id; its head-in event,
+  // already out, keeps the first head's stamp.
+  constexpr double kHeadRestartWidthFraction = 0.1;
   if (present && intervals_ == 0 &&
-      std::fabs((profile.right_edge_mm - profile.left_edge_mm) - head_width_) > 0.1 * head_width_) {
+      std::fabs((profile.right_edge_mm - profile.left_edge_mm) - head_width_) >
+          kHeadRestartWidthFraction * head_width_) {
     restart_head();
     head_width_ = profile.right_edge_mm - profile.left_edge_mm;
     ++head_restarts_;

@@ -31,6 +31,7 @@ void EdgeTracker::reset() {
   tracked_width_ = 0.0;
   widths_.clear();
   outliers_ = 0;
+  growing_ = 0;
 }
 
 const TrackedEdges& EdgeTracker::update(double left, double right, bool valid) {
@@ -42,11 +43,17 @@ const TrackedEdges& EdgeTracker::update(double left, double right, bool valid) {
   }
   const double width = right - left;
   // A strip appears progressively under an oblique laser (its crests are lit only once the head
-  // is past them): while the track is younger than `width_frames`, a frame wider than it by more
-  // than the tolerance is the strip still appearing, and the track starts again from it.
-  if (state_.valid && static_cast<int>(widths_.size()) < params_.width_frames &&
-      width > tracked_width_ + params_.width_tolerance) {
+  // is past them): while the track is younger than `width_frames`, frames that contain it and are
+  // wider than it by more than the tolerance, two in a row, are the strip still appearing, and the
+  // track starts again from the second. (One stray point beyond an edge is one frame.)
+  const double tol = params_.width_tolerance;
+  const bool growing = state_.valid && static_cast<int>(widths_.size()) < params_.width_frames &&
+                       width > tracked_width_ + tol && left <= state_.left + tol &&
+                       right >= state_.right - tol;
+  growing_ = growing ? growing_ + 1 : 0;
+  if (growing_ >= 2) {
     state_.valid = false;
+    growing_ = 0;
   }
   if (!state_.valid) widths_.clear();
   widths_.push_back(width);

@@ -643,24 +643,40 @@ TEST_CASE("a false point in a fibre's trace is left out and bridged, and waves a
   }
 }
 
-TEST_CASE("at a tail every fibre is integrated over the material all of them were measured on",
+TEST_CASE("at the strip's head every fibre is integrated over the material all of them were measured on",
           "[flatness]") {
   Line line;
   line.params.fibre_count = 4;
   line.params.reference = ReferenceFibre::kMean;
-  line.length_m = 2.3;
-  // The same 1 m, 8 mm waves on every fibre; the strip's data end at 1.95 m (the frames after it
-  // have no valid fibre, as when the tail has passed), and fibre 1's last 4 samples are lost.
+  line.length_m = 2.05;
+  // The same 1 m, 8 mm waves on every fibre; fibre 1 is first seen in frame 4 (0.04 m), as a
+  // crest at the head is lit late under an oblique laser.
   line.height = [](int, double s) { return 4.0 * std::sin(2.0 * kPi * s); };
-  line.valid = [](int j, std::size_t i) { return i <= 195 && !(j == 1 && i > 191); };
+  line.valid = [](int j, std::size_t i) { return !(j == 1 && i < 4); };
   const auto p = line.run();
-  REQUIRE(p.size() == 1);
-  // The profile ends at fibre 1's last sample (frame 191, 1.91 m) ...
-  CHECK(p[0].end_m == Approx(1.91).margin(1e-9));
-  CHECK(p[0].quality.coverage == Approx(1.91 / 2.0).margin(1e-6));
-  // ... so the four identical fibres measure the same: held flat over its last 4 cm, fibre 1 would
-  // be 0.4 I-units shorter than the others (slope 0.02 there).
+  REQUIRE(p.size() >= 1);
+  // The first profile starts at fibre 1's first sample ...
+  CHECK(p[0].start_m == Approx(0.04).margin(1e-9));
+  CHECK(p[0].quality.coverage == Approx(1.96 / 2.0).margin(1e-6));
+  // ... so the four identical fibres measure the same: held flat over its first 4 cm, where the
+  // slope is largest (0.025), fibre 1 would be about 0.6 I-units shorter than the others.
   for (int j = 0; j < 4; ++j) CHECK(p[0].iunits[static_cast<std::size_t>(j)] == Approx(0.0).margin(1e-6));
+}
+
+TEST_CASE("a loss of every fibre at an interval's start inside the strip is bridged, not cut off",
+          "[flatness]") {
+  Line line;
+  line.params.fibre_count = 4;
+  line.params.interval_m = 0.5;
+  line.length_m = 2.05;
+  line.height = [](int, double s) { return 4.0 * std::sin(2.0 * kPi * s); };
+  // Frames 98..102 (0.98-1.02 m) without any valid fibre, across the start of interval 2 (1 m):
+  // inside the strip this is a short loss (bridged), not a head.
+  line.valid = [](int, std::size_t i) { return !(i >= 98 && i <= 102); };
+  const auto p = line.run();
+  REQUIRE(p.size() >= 3);
+  CHECK(p[2].start_m == 1.0);
+  CHECK(p[2].quality.usable);
 }
 
 TEST_CASE("a false point next to a lost sample, or in the first frame, is left out too", "[flatness]") {
@@ -684,4 +700,40 @@ TEST_CASE("a false point next to a lost sample, or in the first frame, is left o
   // Bridged, fibre 3 is within 0.2 I-units of its identical neighbours (one more 2 cm chord is
   // interpolated); with either false point kept it would be 100 I-units or more longer.
   CHECK(p[0].iunits[3] == Approx(p[0].iunits[4]).margin(0.2));
+}
+
+TEST_CASE("at the strip's tail the last interval ends where every fibre was last measured",
+          "[flatness]") {
+  Line line;
+  line.params.fibre_count = 4;
+  line.params.reference = ReferenceFibre::kMean;
+  line.length_m = 2.3;
+  // The same 1 m, 8 mm waves on every fibre; the strip's data end at 1.95 m (the frames after it
+  // have no valid fibre, as when the tail has passed), and fibre 1's last 4 samples are lost.
+  line.height = [](int, double s) { return 4.0 * std::sin(2.0 * kPi * s); };
+  line.valid = [](int j, std::size_t i) { return i <= 195 && !(j == 1 && i > 191); };
+  const auto p = line.run();
+  REQUIRE(p.size() == 1);
+  // The profile ends at fibre 1's last sample (frame 191, 1.91 m) ...
+  CHECK(p[0].end_m == Approx(1.91).margin(1e-9));
+  CHECK(p[0].quality.coverage == Approx(1.91 / 2.0).margin(1e-6));
+  // ... so the four identical fibres measure the same: held flat over its last 4 cm, fibre 1 would
+  // be 0.4 I-units shorter than the others (slope 0.02 there).
+  for (int j = 0; j < 4; ++j) CHECK(p[0].iunits[static_cast<std::size_t>(j)] == Approx(0.0).margin(1e-6));
+}
+
+TEST_CASE("a loss of every fibre across an interval's end inside the strip is bridged, not cut off",
+          "[flatness]") {
+  Line line;
+  line.params.fibre_count = 4;
+  line.params.interval_m = 0.5;
+  line.length_m = 2.05;
+  line.height = [](int, double s) { return 4.0 * std::sin(2.0 * kPi * s); };
+  // Frames 98..102 (0.98-1.02 m) without any valid fibre, across the end of interval 1 (1 m).
+  line.valid = [](int, std::size_t i) { return !(i >= 98 && i <= 102); };
+  const auto p = line.run();
+  REQUIRE(p.size() >= 3);
+  CHECK(p[1].end_m == 1.0);
+  CHECK(p[1].quality.coverage == 1.0);
+  CHECK(p[1].quality.usable);
 }

@@ -49,6 +49,18 @@ TEST_CASE("a strip begins where its width has settled, not while its head is see
   CHECK(e.kind == StripEventData::Kind::kHeadIn);
   // The strip starts at the first frame of full width.
   CHECK(e.stamp_ns == frame(settled, -750.0, 750.0).stamp_ns);
+  // A head that grows slowly (8 mm a frame) is compared with the first frame of its run, not the
+  // previous one: it begins only once three frames lie within 10 mm of each other.
+  StripIntegrator slow(params);
+  std::uint64_t q = 100;
+  std::int64_t begun = 0;
+  for (double w : {1460.0, 1468.0, 1476.0, 1484.0, 1492.0, 1500.0, 1500.0}) {
+    if (w == 1492.0) begun = frame(q, -w / 2, w / 2).stamp_ns;
+    slow.add_speed(frame(q, 0, 1).stamp_ns, 1.0, true);
+    slow.add_profile(frame(q++, -w / 2, w / 2));
+  }
+  REQUIRE(slow.pop_event(e));
+  CHECK(e.stamp_ns == begun);
   std::string why;
   params.head_width_tolerance_mm = 0.0;
   CHECK_FALSE(params.validate(&why));

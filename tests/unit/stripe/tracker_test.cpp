@@ -101,9 +101,11 @@ TEST_CASE("a strip seen growing at its head is tracked at its full width at once
   t.update(-400.0, 400.0, true);
   t.update(-550.0, 550.0, true);
   t.update(-700.0, 700.0, true);
+  t.update(-750.0, 750.0, true);
   const TrackedEdges& e = t.update(-750.0, 750.0, true);
   REQUIRE(e.valid);
-  // The track started again from the widest frame: no smoothing lag behind the appearing edges.
+  // Two frames in a row containing the track and wider than it: the track started again from the
+  // second, with no smoothing lag behind the appearing edges.
   CHECK(e.left == -750.0);
   CHECK(e.right == 750.0);
   CHECK(e.lateral_shift == 0.0);
@@ -113,4 +115,16 @@ TEST_CASE("a strip seen growing at its head is tracked at its full width at once
   const TrackedEdges& late = t.update(-750.0, 800.0, true);
   CHECK(late.edges_used == 1);
   CHECK(late.width == Approx(1500.0).margin(0.5));
+}
+
+TEST_CASE("one stray point beyond an edge of a young track does not restart it", "[stripe][tracker]") {
+  EdgeTracker t(EdgeTrackerParams{0.5, 40.0, 3, 10, 10.0});
+  for (int k = 0; k < 5; ++k) t.update(-750.0, 750.0, true);
+  // A reflection 60 mm beyond the right edge in one frame of the young track.
+  const TrackedEdges& e = t.update(-750.0, 810.0, true);
+  CHECK(e.edges_used == 1);
+  CHECK(e.right == Approx(750.0).margin(0.5));
+  const TrackedEdges& next = t.update(-750.0, 750.0, true);
+  CHECK(next.width == Approx(1500.0).margin(0.5));
+  CHECK(next.lateral_shift == 0.0);
 }

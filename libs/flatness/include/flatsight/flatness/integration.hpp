@@ -17,7 +17,12 @@
 /// Missing data, never hidden:
 ///  - a fibre invalid in some frames is bridged by the chord between its valid samples (linear
 ///    interpolation) when the bridged stretch is at most `max_gap_m`; at the ends of the data it is
-///    held flat over at most `max_gap_m`; longer: the fibre is invalid for that interval;
+///    held flat over at most `max_gap_m`; longer: the fibre is invalid for that interval. At the
+///    strip's head each fibre's trace starts where its own first sample lit the strip: the
+///    profile's `start_m` is the latest of those starts (the material every fibre was measured
+///    on), and `coverage` drops by the difference; likewise `end_m` at the tail, for an interval
+///    whose end lies in rows without data when the strip ends (one whose end lies in a loss of
+///    every fibre waits for valid data past it, and is then bridged);
 ///  - a stretch between two frames that cannot be trusted (longer than `max_gap_m`, e.g. after a
 ///    gap in the frame sequence, or without a usable speed) is a "hole": it is left out of every
 ///    fibre alike, so that I-units stay comparable, and `coverage` drops;
@@ -130,6 +135,10 @@ struct FrameWindow {
   std::span<const std::uint8_t> valid;
   std::span<const float> fibre_x_mm;
   int fibre_count = 0;
+  /// The first row is the strip's first (its head): no fibre has data before it.
+  bool strip_start = false;
+  /// The strip has ended inside the window (its tail): no fibre has data after its last sample.
+  bool strip_end = false;
 };
 
 /// Working memory of `compute_profile`, reused across calls so that it does not allocate.
@@ -219,7 +228,7 @@ class FlatnessIntegrator {
 
   void resolve_pending(bool force) noexcept;
   void integrate_frame(const Pending& p, double speed_mps, bool speed_missing) noexcept;
-  void complete_intervals() noexcept;
+  void complete_intervals(bool strip_end = false) noexcept;
   void trim() noexcept;
   bool speed_at(std::int64_t stamp_ns, bool force, double* speed_mps, bool* missing) const noexcept;
 
@@ -247,6 +256,7 @@ class FlatnessIntegrator {
   std::vector<std::uint8_t> valid_;
   std::vector<float> xs_;
   bool has_x_ = false;
+  bool trimmed_ = false;  // records of this strip were dropped: records_[0] is not its head
 
   // Sequence and stamp state, and faults waiting for the next record.
   bool have_frame_ = false;

@@ -77,7 +77,7 @@ struct ProfileQuality {
 struct FlatnessProfile {
   std::string strip_id;              ///< as given to `begin_strip`
   std::uint32_t interval = 0;        ///< index within the strip, from 0
-  double start_m = 0.0;              ///< interval along the strip, m from the head
+  double start_m = 0.0;              ///< interval along the strip, m from the head (the first one: from where every fibre was measured)
   double end_m = 0.0;
   std::int64_t start_stamp_ns = 0;   ///< time at which start_m / end_m passed the laser line
   std::int64_t end_stamp_ns = 0;     ///< (interpolated between frames)

@@ -80,7 +80,6 @@ class FrameProcessor {
   stripe::EdgeTracker tracker_;
   stripe::ExtractionResult result_;
   std::vector<float> rows_;
-  std::vector<float> product_z_;  // scratch: heights of the product's measured columns
   std::vector<geometry::LaserPointF> mapped_;
 };
 

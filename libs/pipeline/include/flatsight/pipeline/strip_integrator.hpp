@@ -76,7 +76,7 @@ class StripIntegrator {
   bool strip_active() const { return active_; }
   const std::string& strip_id() const { return strip_id_; }
   std::uint64_t frames() const { return frames_; }
-  /// Strips whose integration started again before their first profile because their width
+  /// Times a strip's integration started again before its first profile because its width
   /// jumped (what was taken for the head was not the strip; see add_profile).
   std::uint64_t head_restarts() const { return head_restarts_; }
   std::uint64_t speed_invalid() const { return speed_invalid_; }
@@ -112,10 +112,9 @@ class StripIntegrator {
   std::uint64_t spikes_rejected_ = 0;
   std::vector<double> window_;
   std::vector<std::uint8_t> keep_;
-  int present_run_ = 0;
   int absent_run_ = 0;
   std::deque<Sampled> head_buffer_;
-  double head_width_ = 0.0;  // tracked width of the last frame in head_buffer_ (then: the head's)
+  double head_width_ = 0.0;  // tracked width of the first frame in head_buffer_ (then: the head's)
   std::uint64_t head_restarts_ = 0;
   std::deque<std::pair<std::int64_t, double>> speed_history_;
   Sampled scratch_;

@@ -28,6 +28,8 @@ struct EdgeTrackerParams {
   /// strip: its edge at roll level in a wave trough, a laser gap at the edge). A frame whose
   /// width differs from it by more than `width_tolerance` lost an end: only the edge that agrees
   /// with its track within `width_tolerance` is used, the other is placed at the tracked width.
+  /// While the track is younger than `width_frames`, two frames in a row that contain it and are
+  /// wider by more than `width_tolerance` start it again (a strip's head seen growing).
   double width_tolerance = 10.0;
   int width_frames = 41;
   double width_quantile = 0.7;  ///< in [0.5, 1]
@@ -74,6 +76,7 @@ class EdgeTracker {
   std::deque<double> widths_;       // the last width_frames measured widths
   std::vector<double> sorted_;      // scratch for the quantile
   int outliers_ = 0;
+  int growing_ = 0;                 // consecutive young-track frames wider than it (see update)
 };
 
 }  // namespace flatsight::stripe

@@ -42,55 +42,44 @@ double material_lag_m(const double* heights_mm, const std::uint8_t* valid, std::
 }
 
 
-// The strip's head (w.strip_start): each fibre's trace starts where its own first sample lit the
-// strip -- up to a frame spacing apart, and with an oblique laser up to k_tan * h behind the line.
-// Integrating each from there would compare fibres over different material (a fibre held flat
-// over what the others measured), so the interval starts at the latest of those starts. Fibres
-// first seen more than `gap` after the data start are left out here (eq. (9) makes them invalid).
-// `seen` is scratch (n bytes).
-double strip_start_material(const FrameWindow& w, double k_tan, double gap, double a,
-                            std::vector<std::uint8_t>& seen) {
+// The strip's head (w.strip_start) or tail (w.strip_end): each fibre's trace starts (ends) where
+// its own first (last) sample lit the strip -- up to a frame spacing apart, and with an oblique
+// laser up to k_tan * h behind the line. Integrating each from there would compare fibres over
+// different material (a fibre held flat over what the others measured), so the interval starts
+// at the latest of those starts (ends at the earliest end): `x` (a or b) moved inward. Fibres
+// first (last) seen more than `gap` from the data's end are left out here (eq. (9) makes them
+// invalid). `seen` is scratch (n bytes).
+double common_end(const FrameWindow& w, bool at_start, double k_tan, double gap, double x,
+                  std::vector<std::uint8_t>& seen) {
   const std::size_t n = static_cast<std::size_t>(w.fibre_count);
   const std::size_t f = w.frames.size();
-  if (!w.strip_start || f == 0 || n == 0) return a;
+  if (!(at_start ? w.strip_start : w.strip_end) || f == 0 || n == 0) return x;
   const double* h = w.heights_mm.data();
   const std::uint8_t* v = w.valid.data();
+  auto any_valid = [&](std::size_t i) {
+    return std::any_of(v + i * n, v + (i + 1) * n, [](std::uint8_t c) { return c != 0; });
+  };
+  // Rows from the data's end inward: i = edge, edge + step, ...
+  std::size_t edge = at_start ? 0 : f - 1;
+  const std::ptrdiff_t step = at_start ? 1 : -1;
+  while (!any_valid(edge)) {
+    if (edge == (at_start ? f - 1 : 0)) return x;
+    edge = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(edge) + step);
+  }
   seen.assign(n, 0);
-  const double start = w.frames[0].s_m;
-  for (std::size_t i = 0; i < f && w.frames[i].s_m <= start + gap; ++i)
+  const double s_edge = w.frames[edge].s_m;
+  for (auto i = static_cast<std::ptrdiff_t>(edge);
+       i >= 0 && i < static_cast<std::ptrdiff_t>(f) && std::fabs(w.frames[static_cast<std::size_t>(i)].s_m - s_edge) <= gap;
+       i += step) {
+    const std::size_t r = static_cast<std::size_t>(i);
     for (std::size_t j = 0; j < n; ++j) {
-      if (seen[j] != 0 || v[i * n + j] == 0) continue;
+      if (seen[j] != 0 || v[r * n + j] == 0) continue;
       seen[j] = 1;
-      a = std::max(a, w.frames[i].s_m - k_tan * h[i * n + j]);
+      const double m = w.frames[r].s_m - k_tan * h[r * n + j];
+      x = at_start ? std::max(x, m) : std::min(x, m);
     }
-  return a;
-}
-
-// The strip's tail (w.strip_end), the same at the other end: each fibre's trace ends at its own
-// last sample; the interval ends at the earliest of those ends.
-double strip_end_material(const FrameWindow& w, double k_tan, double gap, double b,
-                          std::vector<std::uint8_t>& seen) {
-  const std::size_t n = static_cast<std::size_t>(w.fibre_count);
-  const std::size_t f = w.frames.size();
-  if (!w.strip_end || f == 0 || n == 0) return b;
-  const double* h = w.heights_mm.data();
-  const std::uint8_t* v = w.valid.data();
-  std::size_t last = f;
-  for (std::size_t i = f; i-- > 0;)
-    if (std::any_of(v + i * n, v + (i + 1) * n, [](std::uint8_t x) { return x != 0; })) {
-      last = i;
-      break;
-    }
-  if (last == f) return b;
-  seen.assign(n, 0);
-  const double end = w.frames[last].s_m;
-  for (std::size_t i = last + 1; i-- > 0 && w.frames[i].s_m >= end - gap;)
-    for (std::size_t j = 0; j < n; ++j) {
-      if (seen[j] != 0 || v[i * n + j] == 0) continue;
-      seen[j] = 1;
-      b = std::min(b, w.frames[i].s_m - k_tan * h[i * n + j]);
-    }
-  return b;
+  }
+  return x;
 }
 
 }  // namespace
@@ -512,8 +501,8 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
   // At the strip's head and tail: only the material every fibre was measured on, false points left out
   // (coverage stays relative to the interval asked for).
   const double nominal_length = b - a;
-  a = std::min(b, strip_start_material(w, params.laser_tan * 1e-3, params.max_gap_m, a, scratch.have_prev));
-  b = std::max(a, strip_end_material(w, params.laser_tan * 1e-3, params.max_gap_m, b, scratch.have_prev));
+  a = std::min(b, common_end(w, true, params.laser_tan * 1e-3, params.max_gap_m, a, scratch.have_prev));
+  b = std::max(a, common_end(w, false, params.laser_tan * 1e-3, params.max_gap_m, b, scratch.have_prev));
   out.start_m = a;
   out.end_m = b;
   if (!(b > a)) {

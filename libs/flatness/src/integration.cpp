@@ -195,11 +195,12 @@ void wave_of_traces(const FrameWindow& w, double a, double b, double floor_mm, P
     const double* hrow = w.heights_mm.data() + i * n;
     const std::uint8_t* vrow = w.valid.data() + i * n;
     if (std::memchr(vrow, 0, n) == nullptr) {
-      // A complete row: find the few fibres with an event in one branch-free (vectorised) pass,
-      // handle those, then move every fibre on.
+      // A complete row: find the few fibres with an event in one branch-free pass, handle those,
+      // then move every fibre on. (GCC 12 does not vectorise this pass -- -fopt-info-vec: "no
+      // vectype" -- and a vectorised version with restrict pointers measured no faster.)
       for (std::size_t j = 0; j < n; ++j) {
-        // Non-short-circuit logic so that the loop is if-converted and vectorised; a superset of
-        // the events `handle` acts on is enough.
+        // Non-short-circuit logic, no branch per fibre; a superset of the events `handle` acts on
+        // is enough.
         const double r = hrow[j] - mean_h[j];
         const double pr = prev_r[j];
         const double hy = hyst[j];

@@ -292,7 +292,11 @@ TEST_CASE("frames from the Aravis fake camera arrive, and a killed camera is rec
 
   camera->signal(SIGKILL);
   camera->wait(5);
-  auto down = health_where(health, 10, [](const idl::Health& h) { return counter(h, "camera_connected") == 0; });
+  // The report after the loss (the reader still holds reports from before the first connection,
+  // which have camera_connected 0 too).
+  auto down = health_where(health, 10, [](const idl::Health& h) {
+    return counter(h, "camera_connected") == 0 && counter(h, "camera_lost") >= 1;
+  });
   if (!down) FAIL("no health report with camera_connected 0; acquisition stderr: " << acq.err());
   CHECK(down->state() == idl::HealthState::ERROR);
   CHECK(down->message().to_string().find("aravis:127.0.0.1") != std::string::npos);

@@ -91,6 +91,16 @@ struct Waves {
   }
 };
 
+// Four fibres with the same 1 m, 8 mm peak-to-peak waves (so every fibre's I-units are 0 when
+// all are integrated over the same material), mean reference.
+Line identical_waves() {
+  Line line;
+  line.params.fibre_count = 4;
+  line.params.reference = ReferenceFibre::kMean;
+  line.height = [](int, double s) { return 4.0 * std::sin(2.0 * kPi * s); };
+  return line;
+}
+
 }  // namespace
 
 TEST_CASE("eq. (9) gives the closed-form I-units of sinusoidal waves of 0 to 500 I-units", "[flatness]") {
@@ -645,13 +655,10 @@ TEST_CASE("a false point in a fibre's trace is left out and bridged, and waves a
 
 TEST_CASE("at the strip's head every fibre is integrated over the material all of them were measured on",
           "[flatness]") {
-  Line line;
-  line.params.fibre_count = 4;
-  line.params.reference = ReferenceFibre::kMean;
+  Line line = identical_waves();
   line.length_m = 2.05;
-  // The same 1 m, 8 mm waves on every fibre; fibre 1 is first seen in frame 4 (0.04 m), as a
-  // crest at the head is lit late under an oblique laser.
-  line.height = [](int, double s) { return 4.0 * std::sin(2.0 * kPi * s); };
+  // Fibre 1 is first seen in frame 4 (0.04 m), as a crest at the head is lit late under an
+  // oblique laser.
   line.valid = [](int j, std::size_t i) { return !(j == 1 && i < 4); };
   const auto p = line.run();
   REQUIRE(p.size() >= 1);
@@ -661,22 +668,6 @@ TEST_CASE("at the strip's head every fibre is integrated over the material all o
   // ... so the four identical fibres measure the same: held flat over its first 4 cm, where the
   // slope is largest (0.025), fibre 1 would be about 0.6 I-units shorter than the others.
   for (int j = 0; j < 4; ++j) CHECK(p[0].iunits[static_cast<std::size_t>(j)] == Approx(0.0).margin(1e-6));
-}
-
-TEST_CASE("a loss of every fibre at an interval's start inside the strip is bridged, not cut off",
-          "[flatness]") {
-  Line line;
-  line.params.fibre_count = 4;
-  line.params.interval_m = 0.5;
-  line.length_m = 2.05;
-  line.height = [](int, double s) { return 4.0 * std::sin(2.0 * kPi * s); };
-  // Frames 98..102 (0.98-1.02 m) without any valid fibre, across the start of interval 2 (1 m):
-  // inside the strip this is a short loss (bridged), not a head.
-  line.valid = [](int, std::size_t i) { return !(i >= 98 && i <= 102); };
-  const auto p = line.run();
-  REQUIRE(p.size() >= 3);
-  CHECK(p[2].start_m == 1.0);
-  CHECK(p[2].quality.usable);
 }
 
 TEST_CASE("a false point next to a lost sample, or in the first frame, is left out too", "[flatness]") {
@@ -704,13 +695,10 @@ TEST_CASE("a false point next to a lost sample, or in the first frame, is left o
 
 TEST_CASE("at the strip's tail the last interval ends where every fibre was last measured",
           "[flatness]") {
-  Line line;
-  line.params.fibre_count = 4;
-  line.params.reference = ReferenceFibre::kMean;
+  Line line = identical_waves();
   line.length_m = 2.3;
-  // The same 1 m, 8 mm waves on every fibre; the strip's data end at 1.95 m (the frames after it
-  // have no valid fibre, as when the tail has passed), and fibre 1's last 4 samples are lost.
-  line.height = [](int, double s) { return 4.0 * std::sin(2.0 * kPi * s); };
+  // The strip's data end at 1.95 m (the frames after it have no valid fibre, as when the tail has
+  // passed), and fibre 1's last 4 samples are lost.
   line.valid = [](int j, std::size_t i) { return i <= 195 && !(j == 1 && i > 191); };
   const auto p = line.run();
   REQUIRE(p.size() == 1);
@@ -722,18 +710,19 @@ TEST_CASE("at the strip's tail the last interval ends where every fibre was last
   for (int j = 0; j < 4; ++j) CHECK(p[0].iunits[static_cast<std::size_t>(j)] == Approx(0.0).margin(1e-6));
 }
 
-TEST_CASE("a loss of every fibre across an interval's end inside the strip is bridged, not cut off",
+TEST_CASE("a loss of every fibre across an interval's end and the next one's start inside the strip is bridged, not cut off",
           "[flatness]") {
-  Line line;
-  line.params.fibre_count = 4;
+  Line line = identical_waves();
   line.params.interval_m = 0.5;
   line.length_m = 2.05;
-  line.height = [](int, double s) { return 4.0 * std::sin(2.0 * kPi * s); };
-  // Frames 98..102 (0.98-1.02 m) without any valid fibre, across the end of interval 1 (1 m).
+  // Frames 98..102 (0.98-1.02 m) without any valid fibre, across the end of interval 1 and the
+  // start of interval 2 (1 m): inside the strip this is a short loss (bridged), not a tail or a head.
   line.valid = [](int, std::size_t i) { return !(i >= 98 && i <= 102); };
   const auto p = line.run();
   REQUIRE(p.size() >= 3);
   CHECK(p[1].end_m == 1.0);
   CHECK(p[1].quality.coverage == 1.0);
   CHECK(p[1].quality.usable);
+  CHECK(p[2].start_m == 1.0);
+  CHECK(p[2].quality.usable);
 }

@@ -4,6 +4,8 @@
 //   BM_Eq9BareLoop   the bare sum of sqrt(dh^2 + ds^2) over the same frames and fibres (no
 //                    validity, no clipping, no reference, steepness or shape);
 //   BM_CopyInterval  memcpy of the interval's heights.
+// The profile and the bare loop are each measured in both builds of the library (`avx2` 0: the
+// x86-64 baseline, 1: x86-64-v3, which compute_profile picks on processors that have it).
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -49,17 +51,29 @@ struct Interval {
   FrameWindow window() const { return FrameWindow{records, heights, valid, {}, kFibres}; }
 };
 
-// Arguments: frames in the interval; 1 with the rigid-motion compensation (the default), 0 without.
+// The build of compute_profile a benchmark argument names: 0 the baseline (SSE2), 1 x86-64-v3
+// (AVX2; the one compute_profile uses on this processor when it has it).
+ProfileBuild build_of(std::int64_t arg) {
+  return arg != 0 ? ProfileBuild::kX86_64_v3 : ProfileBuild::kBaseline;
+}
+
+// Arguments: frames in the interval; 1 with the rigid-motion compensation (the default), 0
+// without; the build.
 void BM_ComputeProfile(benchmark::State& state) {
   const Interval data(static_cast<int>(state.range(0)));
   IntegrationParams params;
   params.rigid_motion_compensation = state.range(1) != 0;
   params.laser_tan = 1.0;  // the paper's 45-degree laser plane (the material-position correction)
+  const ProfileBuild build = build_of(state.range(2));
   ProfileScratch scratch;
   FlatnessProfile profile;
-  compute_profile(data.window(), 0, 0.0, 2.0, params, scratch, profile);  // warm the scratch
+  // Warm the scratch.
+  if (!compute_profile_build(build, data.window(), 0, 0.0, 2.0, params, scratch, profile)) {
+    state.SkipWithError("this processor cannot run the x86-64-v3 build");
+    return;
+  }
   for (auto _ : state) {
-    compute_profile(data.window(), 0, 0.0, 2.0, params, scratch, profile);
+    compute_profile_build(build, data.window(), 0, 0.0, 2.0, params, scratch, profile);
     benchmark::DoNotOptimize(profile.iunits.data());
     benchmark::ClobberMemory();
   }
@@ -68,31 +82,52 @@ void BM_ComputeProfile(benchmark::State& state) {
   state.counters["rigid_compensated"] = profile.rigid_reference_fibres > 0 ? 1.0 : 0.0;
 }
 BENCHMARK(BM_ComputeProfile)
-    ->ArgsProduct({{24, 50, 100}, {1, 0}})
-    ->ArgNames({"frames", "rigid"})
+    ->ArgsProduct({{24, 40, 50, 100}, {1, 0}, {1, 0}})
+    ->ArgNames({"frames", "rigid", "avx2"})
     ->Unit(benchmark::kMicrosecond);
 
+// Frame by frame over contiguous rows, as the library does: the simplest fast eq. (9). Built for
+// the same instruction sets as compute_profile, so that each ratio compares like with like.
+[[gnu::always_inline]] inline void eq9_bare_body(const Interval& data, std::vector<double>& len) {
+  const std::size_t f = data.records.size();
+  std::fill(len.begin(), len.end(), 0.0);
+  for (std::size_t i = 1; i < f; ++i) {
+    const double ds = data.records[i].s_m - data.records[i - 1].s_m;
+    const double* h = &data.heights[i * kFibres];
+    const double* hp = &data.heights[(i - 1) * kFibres];
+    for (std::size_t j = 0; j < kFibres; ++j) {
+      const double dh = (h[j] - hp[j]) * 1e-3;
+      len[j] += std::sqrt(dh * dh + ds * ds);
+    }
+  }
+}
+void eq9_bare_baseline(const Interval& data, std::vector<double>& len) { eq9_bare_body(data, len); }
+[[gnu::target("arch=x86-64-v3")]] void eq9_bare_v3(const Interval& data, std::vector<double>& len) {
+  eq9_bare_body(data, len);
+}
+
+// Arguments: frames; the build (as BM_ComputeProfile).
 void BM_Eq9BareLoop(benchmark::State& state) {
   const Interval data(static_cast<int>(state.range(0)));
-  const std::size_t f = data.records.size();
+  const bool v3 = build_of(state.range(1)) == ProfileBuild::kX86_64_v3;
+  if (v3 && !x86_64_v3_supported()) {
+    state.SkipWithError("this processor cannot run the x86-64-v3 build");
+    return;
+  }
   std::vector<double> len(kFibres);
   for (auto _ : state) {
-    std::fill(len.begin(), len.end(), 0.0);
-    // Frame by frame over contiguous rows, as the library does: the simplest fast eq. (9).
-    for (std::size_t i = 1; i < f; ++i) {
-      const double ds = data.records[i].s_m - data.records[i - 1].s_m;
-      const double* h = &data.heights[i * kFibres];
-      const double* hp = &data.heights[(i - 1) * kFibres];
-      for (std::size_t j = 0; j < kFibres; ++j) {
-        const double dh = (h[j] - hp[j]) * 1e-3;
-        len[j] += std::sqrt(dh * dh + ds * ds);
-      }
-    }
+    if (v3)
+      eq9_bare_v3(data, len);
+    else
+      eq9_bare_baseline(data, len);
     benchmark::DoNotOptimize(len.data());
     benchmark::ClobberMemory();
   }
 }
-BENCHMARK(BM_Eq9BareLoop)->Arg(24)->Arg(50)->Arg(100)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Eq9BareLoop)
+    ->ArgsProduct({{24, 40, 50, 100}, {1, 0}})
+    ->ArgNames({"frames", "avx2"})
+    ->Unit(benchmark::kMicrosecond);
 
 void BM_CopyInterval(benchmark::State& state) {
   const Interval data(static_cast<int>(state.range(0)));
@@ -103,7 +138,7 @@ void BM_CopyInterval(benchmark::State& state) {
     benchmark::ClobberMemory();
   }
 }
-BENCHMARK(BM_CopyInterval)->Arg(24)->Arg(50)->Arg(100)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_CopyInterval)->Arg(24)->Arg(40)->Arg(50)->Arg(100)->Unit(benchmark::kMicrosecond);
 
 // The streaming path per frame: add_speed + add_frame (copy, position, interval bookkeeping),
 // with the profile computed on the frames that complete an interval (one in 80 here: 2 m at

@@ -11,7 +11,10 @@ target_link_libraries(flatsight_flatness PRIVATE opencv_core opencv_imgproc open
 # The per-frame loops over the fibres are the hot spots of the profile computation; let them
 # vectorise: no errno from sqrt, no floating-point traps (nothing here reads errno or the FP
 # exception flags), and the loop vectoriser with its dynamic cost model (at -O2 GCC only
-# vectorises loops that need no runtime checks or epilogue).
+# vectorises loops that need no runtime checks or epilogue). compute_profile has a second build
+# for x86-64-v3 (AVX2), used on processors that have it (integration.cpp); -ffp-contract=off keeps
+# a * b + c two roundings there as in the baseline (no FMA contraction), so that both builds give
+# the same profiles to the bit.
 target_compile_options(flatsight_flatness PRIVATE
-  -fno-math-errno -fno-trapping-math -ftree-vectorize -fvect-cost-model=dynamic)
+  -fno-math-errno -fno-trapping-math -ftree-vectorize -fvect-cost-model=dynamic -ffp-contract=off)
 flatsight_set_warnings(flatsight_flatness)

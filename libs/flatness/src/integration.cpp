@@ -125,8 +125,9 @@ namespace {
 // one bad sample than max - min); lambda from the crossings of the trace through its mean, with a
 // hysteresis of half the RMS so that noise does not add crossings: consecutive crossings are half
 // a wavelength apart. One pass over the rows, all fibres at once.
-void wave_of_traces(const FrameWindow& w, double a, double b, double floor_mm, ProfileScratch& sc,
-                    FlatnessProfile& out) {
+[[gnu::always_inline]] inline void wave_of_traces(const FrameWindow& w, double a, double b,
+                                                  double floor_mm, ProfileScratch& sc,
+                                                  FlatnessProfile& out) {
   const std::size_t n = static_cast<std::size_t>(w.fibre_count);
   const std::size_t f = w.frames.size();
   sc.mean_h.assign(n, 0.0);
@@ -195,9 +196,8 @@ void wave_of_traces(const FrameWindow& w, double a, double b, double floor_mm, P
     const double* hrow = w.heights_mm.data() + i * n;
     const std::uint8_t* vrow = w.valid.data() + i * n;
     if (std::memchr(vrow, 0, n) == nullptr) {
-      // A complete row: find the few fibres with an event in one branch-free pass, handle those,
-      // then move every fibre on. (GCC 12 does not vectorise this pass -- -fopt-info-vec: "no
-      // vectype" -- and a vectorised version with restrict pointers measured no faster.)
+      // A complete row: find the fibres with an event in one branch-free pass (it vectorises),
+      // handle those, then move every fibre on.
       for (std::size_t j = 0; j < n; ++j) {
         // Non-short-circuit logic, no branch per fibre; a superset of the events `handle` acts on
         // is enough.
@@ -235,8 +235,9 @@ void wave_of_traces(const FrameWindow& w, double a, double b, double floor_mm, P
 // of the fibres that are flat over [a, b] (see IntegrationParams::rigid_motion_compensation).
 // On success `sc.corrected` holds the heights minus that trace (row-major like the window),
 // `out.rigid_*` say what was removed, and true is returned; false leaves the heights as they are.
-bool remove_rigid_motion(const FrameWindow& w, double a, double b, const IntegrationParams& params,
-                         ProfileScratch& sc, FlatnessProfile& out) {
+[[gnu::always_inline]] inline bool remove_rigid_motion(const FrameWindow& w, double a, double b,
+                                                       const IntegrationParams& params,
+                                                       ProfileScratch& sc, FlatnessProfile& out) {
   const std::size_t n = static_cast<std::size_t>(w.fibre_count);
   const std::size_t f = w.frames.size();
   const double* h = w.heights_mm.data();
@@ -254,7 +255,8 @@ bool remove_rigid_motion(const FrameWindow& w, double a, double b, const Integra
   // (neighbours) or a fixed fibre; `ref` < 0 means x = row. Complete rows take a loop the compiler
   // vectorises; a sample counts where both ends are valid. Values are mm of heights, so the
   // one-pass variance loses nothing that matters (|x| < 1e3, variances > 1e-6 mm^2).
-  auto accumulate = [&](std::ptrdiff_t ref, std::size_t count) {
+  // (Inlined so that each build of compute_profile has its own copy.)
+  auto accumulate = [&](std::ptrdiff_t ref, std::size_t count) __attribute__((always_inline)) {
     sc.pair_sum.assign(count, 0.0);
     sc.pair_sum2.assign(count, 0.0);
     sc.pair_count.assign(count, 0);
@@ -396,11 +398,10 @@ bool remove_rigid_motion(const FrameWindow& w, double a, double b, const Integra
   return true;
 }
 
-}  // namespace
-
-void compute_profile(const FrameWindow& window, std::uint32_t interval, double a, double b,
-                     const IntegrationParams& params, ProfileScratch& scratch,
-                     FlatnessProfile& out) {
+// The body of compute_profile, inlined into each of its builds below.
+[[gnu::always_inline]] inline void profile_body(const FrameWindow& window, std::uint32_t interval,
+                                                double a, double b, const IntegrationParams& params,
+                                                ProfileScratch& scratch, FlatnessProfile& out) {
   FrameWindow w = window;  // spans only: the heights are swapped for corrected ones below
   const std::size_t n = static_cast<std::size_t>(std::max(w.fibre_count, 0));
   const std::size_t f = w.frames.size();
@@ -469,7 +470,26 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
       }
       return f;
     };
+    // Which rows are complete (every fibre valid), before the false points are taken out.
+    scratch.row_full.resize(f);
+    const std::uint8_t* full = scratch.row_full.data();
+    for (std::size_t i = 0; i < f; ++i)
+      scratch.row_full[i] = std::memchr(vv + i * n, 0, n) == nullptr ? 1 : 0;
     for (std::size_t i = 1; i + 1 < f; ++i) {
+      if (full[i - 1] != 0 && full[i] != 0 && full[i + 1] != 0) {
+        // Three complete rows (the common case): whether row i has a false point, in a loop
+        // without a branch per fibre (vectorised in the x86-64-v3 build; GCC 12 does not for
+        // SSE2), and each fibre looked at only when it has.
+        const double* h0 = hh + (i - 1) * n;
+        const double* h1 = hh + i * n;
+        const double* h2 = hh + (i + 1) * n;
+        std::uint64_t hits = 0;
+        for (std::size_t j = 0; j < n; ++j) {
+          const double d = std::fabs(h1[j] - 0.5 * (h0[j] + h2[j]));
+          hits |= static_cast<std::uint64_t>((d > tol) & (d > 3.0 * std::fabs(h2[j] - h0[j])));
+        }
+        if (hits == 0) continue;
+      }
       for (std::size_t j = 0; j < n; ++j) {
         const std::size_t c = i * n + j;
         if (vv[c] == 0) continue;
@@ -850,6 +870,69 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double a
   q.usable = valid_count > 0 && q.coverage >= params.min_coverage &&
              q.fibre_valid_fraction >= params.min_valid_fibre_fraction;
   if (!q.usable) q.flags |= quality_flags::kIntervalInvalid;
+}
+
+// Two builds of the same code: `flatten` inlines every helper above into each, and the second is
+// compiled for x86-64-v3 (AVX2: four fibres per instruction in the per-row loops instead of two).
+// They give the same bits: every loop computes each fibre alone, in the same order of operations,
+// and there is no FMA contraction (-ffp-contract=off, libs/flatness/CMakeLists.txt).
+[[gnu::flatten]] void compute_profile_baseline(const FrameWindow& window, std::uint32_t interval,
+                                               double a, double b, const IntegrationParams& params,
+                                               ProfileScratch& scratch, FlatnessProfile& out) {
+  profile_body(window, interval, a, b, params, scratch, out);
+}
+
+#if defined(__x86_64__)
+[[gnu::flatten, gnu::target("arch=x86-64-v3")]] void compute_profile_x86_64_v3(
+    const FrameWindow& window, std::uint32_t interval, double a, double b,
+    const IntegrationParams& params, ProfileScratch& scratch, FlatnessProfile& out) {
+  profile_body(window, interval, a, b, params, scratch, out);
+}
+#endif
+
+}  // namespace
+
+bool x86_64_v3_supported() noexcept {
+#if defined(__x86_64__)
+  static const bool supported = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("x86-64-v3") != 0;
+  }();
+  return supported;
+#else
+  return false;
+#endif
+}
+
+bool compute_profile_build(ProfileBuild build, const FrameWindow& window, std::uint32_t interval,
+                           double start_m, double end_m, const IntegrationParams& params,
+                           ProfileScratch& scratch, FlatnessProfile& out) {
+  switch (build) {
+    case ProfileBuild::kBaseline:
+      compute_profile_baseline(window, interval, start_m, end_m, params, scratch, out);
+      return true;
+    case ProfileBuild::kX86_64_v3:
+#if defined(__x86_64__)
+      if (!x86_64_v3_supported()) return false;
+      compute_profile_x86_64_v3(window, interval, start_m, end_m, params, scratch, out);
+      return true;
+#else
+      return false;
+#endif
+  }
+  return false;
+}
+
+void compute_profile(const FrameWindow& window, std::uint32_t interval, double start_m,
+                     double end_m, const IntegrationParams& params, ProfileScratch& scratch,
+                     FlatnessProfile& out) {
+#if defined(__x86_64__)
+  if (x86_64_v3_supported()) {
+    compute_profile_x86_64_v3(window, interval, start_m, end_m, params, scratch, out);
+    return;
+  }
+#endif
+  compute_profile_baseline(window, interval, start_m, end_m, params, scratch, out);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -2,3 +2,4 @@ flatsight_add_test(NAME unit_flatness_integration SOURCES integration_test.cpp L
 flatsight_add_test(NAME unit_flatness_shape SOURCES shape_test.cpp LIBS flatsight::flatness)
 flatsight_add_test(NAME unit_flatness_fibres SOURCES fibres_test.cpp LIBS flatsight::flatness)
 flatsight_add_test(NAME unit_flatness_map SOURCES map_test.cpp LIBS flatsight::flatness)
+flatsight_add_test(NAME unit_flatness_builds SOURCES builds_test.cpp LIBS flatsight::flatness)

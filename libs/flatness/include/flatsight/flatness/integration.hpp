@@ -161,6 +161,20 @@ void compute_profile(const FrameWindow& window, std::uint32_t interval, double s
                      double end_m, const IntegrationParams& params, ProfileScratch& scratch,
                      FlatnessProfile& out);
 
+/// The builds of `compute_profile`: the same code compiled for the x86-64 baseline (SSE2) and for
+/// x86-64-v3 (AVX2), which `compute_profile` uses when the processor has it. Both give the same
+/// output bits, so a recording replayed on any machine gives the live run's profiles.
+enum class ProfileBuild : std::uint8_t { kBaseline, kX86_64_v3 };
+
+/// True when this processor runs the x86-64-v3 build (the one `compute_profile` then uses).
+bool x86_64_v3_supported() noexcept;
+
+/// `compute_profile` through one given build (for tests and benchmarks that compare them). Returns
+/// false, leaving `out` alone, when this processor cannot run that build.
+bool compute_profile_build(ProfileBuild build, const FrameWindow& window, std::uint32_t interval,
+                           double start_m, double end_m, const IntegrationParams& params,
+                           ProfileScratch& scratch, FlatnessProfile& out);
+
 /// What `add_frame` did with a frame.
 enum class FrameStatus : std::uint8_t {
   kAccepted,         ///< kept (possibly waiting for speed)

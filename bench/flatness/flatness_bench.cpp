@@ -27,7 +27,9 @@ struct Interval {
   std::vector<FrameRecord> records;
   std::vector<double> heights;
   std::vector<std::uint8_t> valid;
-  explicit Interval(int frames) {
+  // `lost`: the fraction of samples lost at random (laser gaps, spots), besides the two below.
+  explicit Interval(int frames, double lost = 0.0) {
+    std::bernoulli_distribution lose(lost);
     std::mt19937 rng(7);
     std::normal_distribution<double> noise(0.0, 0.05);
     records.resize(static_cast<std::size_t>(frames));
@@ -43,6 +45,8 @@ struct Interval {
         const double pp = 2.0 * 0.7 / M_PI * std::sqrt(100.0 * u * u * 1e-5) * 1e3;
         heights[static_cast<std::size_t>(i) * kFibres + static_cast<std::size_t>(j)] =
             5.0 + 0.5 * pp * std::sin(2.0 * M_PI * s / 0.7) + noise(rng);
+        const std::size_t k = static_cast<std::size_t>(i) * kFibres + static_cast<std::size_t>(j);
+        if (lost > 0.0 && lose(rng)) valid[k] = 0;
       }
     }
     valid[5 * kFibres + 3] = 0;  // a few interpolated points, as in real data
@@ -57,6 +61,24 @@ ProfileBuild build_of(std::int64_t arg) {
   return arg != 0 ? ProfileBuild::kX86_64_v3 : ProfileBuild::kBaseline;
 }
 
+// The profile of `data`'s interval [0, 2] m computed again and again by one build; its last
+// result in `profile`. False (the benchmark skipped) when this processor cannot run the build.
+bool time_profile(benchmark::State& state, const Interval& data, const IntegrationParams& params,
+                  ProfileBuild build, FlatnessProfile& profile) {
+  ProfileScratch scratch;
+  // Warm the scratch.
+  if (!compute_profile_build(build, data.window(), 0, 0.0, 2.0, params, scratch, profile)) {
+    state.SkipWithError("this processor cannot run the x86-64-v3 build");
+    return false;
+  }
+  for (auto _ : state) {
+    compute_profile_build(build, data.window(), 0, 0.0, 2.0, params, scratch, profile);
+    benchmark::DoNotOptimize(profile.iunits.data());
+    benchmark::ClobberMemory();
+  }
+  return true;
+}
+
 // Arguments: frames in the interval; 1 with the rigid-motion compensation (the default), 0
 // without; the build.
 void BM_ComputeProfile(benchmark::State& state) {
@@ -64,19 +86,8 @@ void BM_ComputeProfile(benchmark::State& state) {
   IntegrationParams params;
   params.rigid_motion_compensation = state.range(1) != 0;
   params.laser_tan = 1.0;  // the paper's 45-degree laser plane (the material-position correction)
-  const ProfileBuild build = build_of(state.range(2));
-  ProfileScratch scratch;
   FlatnessProfile profile;
-  // Warm the scratch.
-  if (!compute_profile_build(build, data.window(), 0, 0.0, 2.0, params, scratch, profile)) {
-    state.SkipWithError("this processor cannot run the x86-64-v3 build");
-    return;
-  }
-  for (auto _ : state) {
-    compute_profile_build(build, data.window(), 0, 0.0, 2.0, params, scratch, profile);
-    benchmark::DoNotOptimize(profile.iunits.data());
-    benchmark::ClobberMemory();
-  }
+  if (!time_profile(state, data, params, build_of(state.range(2)), profile)) return;
   state.counters["frames"] = static_cast<double>(state.range(0));
   state.counters["fibres"] = kFibres;
   state.counters["rigid_compensated"] = profile.rigid_reference_fibres > 0 ? 1.0 : 0.0;
@@ -84,6 +95,23 @@ void BM_ComputeProfile(benchmark::State& state) {
 BENCHMARK(BM_ComputeProfile)
     ->ArgsProduct({{24, 40, 50, 100}, {1, 0}, {1, 0}})
     ->ArgNames({"frames", "rigid", "avx2"})
+    ->Unit(benchmark::kMicrosecond);
+
+// As BM_ComputeProfile with rigid-motion removal, 40 frames, and a share of the samples lost at
+// random (per mille: 10 is one sample in a hundred, as with a degraded laser), so that most rows
+// have a lost sample and take the path that keeps track of each fibre.
+void BM_ComputeProfileLost(benchmark::State& state) {
+  const Interval data(40, static_cast<double>(state.range(0)) * 1e-3);
+  IntegrationParams params;
+  params.laser_tan = 1.0;
+  FlatnessProfile profile;
+  if (!time_profile(state, data, params, build_of(state.range(1)), profile)) return;
+  state.counters["points_interpolated"] = profile.quality.points_interpolated;
+  state.counters["fibres_invalid"] = profile.quality.fibres_invalid;
+}
+BENCHMARK(BM_ComputeProfileLost)
+    ->ArgsProduct({{1, 10}, {1, 0}})
+    ->ArgNames({"lost_per_mille", "avx2"})
     ->Unit(benchmark::kMicrosecond);
 
 // Frame by frame over contiguous rows, as the library does: the simplest fast eq. (9). Built for

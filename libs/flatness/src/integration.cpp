@@ -118,6 +118,45 @@ bool IntegrationParams::validate(std::string* error) const {
 
 namespace {
 
+// One row of the crossing search of wave_of_traces: for each fibre whose sample is used
+// (`use` 1; 0 for a lost sample or a fibre without a wave estimate) the mean crossing since its
+// previous sample (interpolated zero) and the hysteresis state machine; the others are left as
+// they are. Without a branch per fibre: events are too frequent (a quarter of the samples of a
+// waving fibre) for a branch to predict them; conditions are 0 / 1 doubles, all of one width, so
+// that the loop vectorises. No two arrays overlap (`ivdep`: the vectoriser need not check).
+[[gnu::always_inline]] inline void crossing_row(std::size_t n, double s, const double* hrow,
+                                                const double* mean_h, const double* hyst,
+                                                const double* use, double* prev_r,
+                                                double* prev_s, double* zero_at, double* state,
+                                                double* first, double* last, double* crossings) {
+#pragma GCC ivdep
+  for (std::size_t j = 0; j < n; ++j) {
+    const double u = use[j];
+    const double r = hrow[j] - mean_h[j];
+    const double pr = prev_r[j];
+    const double ps = prev_s[j];
+    // A previous residual of 0 means "no sample yet": no crossing against it.
+    const double crossed = ((pr < 0.0 ? 1.0 : 0.0) * (r >= 0.0 ? 1.0 : 0.0) +
+                            (pr > 0.0 ? 1.0 : 0.0) * (r <= 0.0 ? 1.0 : 0.0)) * u;
+    const double zc = ps + (s - ps) * (-pr / (r - pr));  // inf or NaN when not crossed: unused
+    const double z = crossed != 0.0 ? zc : zero_at[j];
+    const double hy = hyst[j];
+    const double st = state[j];
+    const double now = (r > hy ? 1.0 : 0.0) - (r < -hy ? 1.0 : 0.0);
+    // now * (now - st) > 0 exactly when now != 0 and now != st (values in {-1, 0, 1}).
+    const double change = (now * (now - st) > 0.0 ? 1.0 : 0.0) * u;
+    // A change from one side to the other is a crossing, half a wavelength from the last.
+    const double counted = change * (st != 0.0 ? 1.0 : 0.0);
+    first[j] = counted * (crossings[j] == 0.0 ? 1.0 : 0.0) != 0.0 ? z : first[j];
+    last[j] = counted != 0.0 ? z : last[j];
+    crossings[j] += counted;
+    state[j] = change != 0.0 ? now : st;
+    zero_at[j] = z;
+    prev_r[j] = u != 0.0 ? r : pr;
+    prev_s[j] = u != 0.0 ? s : ps;
+  }
+}
+
 // Wave height (peak-to-peak, mm) and wavelength (m) of each fibre's height trace inside [a, b]
 // (its valid samples), from the sums gathered by the eq. (9) pass. The trace's mean is removed
 // (not a fitted line: over whole wavelengths a sinusoid correlates with a ramp, and a fitted slope
@@ -125,6 +164,7 @@ namespace {
 // one bad sample than max - min); lambda from the crossings of the trace through its mean, with a
 // hysteresis of half the RMS so that noise does not add crossings: consecutive crossings are half
 // a wavelength apart. One pass over the rows, all fibres at once.
+template <bool kWide>
 [[gnu::always_inline]] inline void wave_of_traces(const FrameWindow& w, double a, double b,
                                                   double floor_mm, ProfileScratch& sc,
                                                   FlatnessProfile& out) {
@@ -136,7 +176,7 @@ namespace {
   sc.zero_at.assign(n, 0.0);
   sc.first_cross.assign(n, 0.0);
   sc.last_cross.assign(n, 0.0);
-  sc.crossings.assign(n, 0);
+  sc.crossings.assign(n, 0.0);
   sc.state.assign(n, 0.0);
   sc.prev_s2.assign(n, 0.0);
   bool any = false;
@@ -171,64 +211,65 @@ namespace {
   double* zero_at = sc.zero_at.data();
   double* state = sc.state.data();
   sc.active.resize(n);
+  sc.use.resize(n);
   sc.events.resize(n);
   double* active = sc.active.data();
-  double* events = sc.events.data();
   for (std::size_t j = 0; j < n; ++j) active[j] = hyst[j] >= 0.0 ? 1.0 : 0.0;
-  // One fibre's sample: the mean crossing (interpolated zero) and the hysteresis state machine.
-  auto handle = [&](std::size_t j, double s, double r) {
-    const double pr = prev_r[j];
-    if ((pr < 0.0 && r >= 0.0) || (pr > 0.0 && r <= 0.0)) zero_at[j] = prev_s[j] + (s - prev_s[j]) * (-pr / (r - pr));
-    const double hy = hyst[j];
-    const double now = (r > hy ? 1.0 : 0.0) - (r < -hy ? 1.0 : 0.0);
-    if (now != 0.0 && now != state[j]) {
-      if (state[j] != 0.0) {
-        if (sc.crossings[j] == 0) sc.first_cross[j] = zero_at[j];
-        sc.last_cross[j] = zero_at[j];
-        ++sc.crossings[j];
-      }
-      state[j] = now;
-    }
-  };
   for (std::size_t i = 0; i < f; ++i) {
     const double s = w.frames[i].s_m;
     if (s < a || s > b) continue;
     const double* hrow = w.heights_mm.data() + i * n;
     const std::uint8_t* vrow = w.valid.data() + i * n;
-    if (std::memchr(vrow, 0, n) == nullptr) {
-      // A complete row: find the fibres with an event in one branch-free pass (it vectorises),
-      // handle those, then move every fibre on.
+    const double* use = active;
+    if (std::memchr(vrow, 0, n) != nullptr) {  // lost samples: those are not used
+      for (std::size_t j = 0; j < n; ++j) sc.use[j] = vrow[j] != 0 ? active[j] : 0.0;
+      use = sc.use.data();
+    }
+    if constexpr (kWide) {
+      crossing_row(n, s, hrow, mean_h, hyst, use, prev_r, prev_s, zero_at, state,
+                   sc.first_cross.data(), sc.last_cross.data(), sc.crossings.data());
+    } else {
+      // Two fibres per instruction (SSE2) do not pay for computing every fibre's crossing: find
+      // the fibres with an event (a superset of those crossing_row changes) in one branch-free
+      // pass, then take those one by one. The same operations, so the same bits.
+      double* events = sc.events.data();
       for (std::size_t j = 0; j < n; ++j) {
-        // Non-short-circuit logic, no branch per fibre; a superset of the events `handle` acts on
-        // is enough.
         const double r = hrow[j] - mean_h[j];
         const double pr = prev_r[j];
-        const double hy = hyst[j];
-        const double st = state[j];
+        // A sign change or a zero (residuals are mm: pr * r does not underflow).
         const double cross = (pr * r < 0.0 ? 1.0 : 0.0) + (r == 0.0 ? 1.0 : 0.0);
-        const double now = (r > hy ? 1.0 : 0.0) - (r < -hy ? 1.0 : 0.0);
-        // now * (now - st) > 0 exactly when now != 0 and now != st (values in {-1, 0, 1}).
-        events[j] = (cross + now * (now - st)) * active[j];
+        const double now = (r > hyst[j] ? 1.0 : 0.0) - (r < -hyst[j] ? 1.0 : 0.0);
+        events[j] = (cross + now * (now - state[j])) * use[j];
       }
-      for (std::size_t j = 0; j < n; ++j)
-        if (events[j] != 0.0) handle(j, s, hrow[j] - mean_h[j]);
       for (std::size_t j = 0; j < n; ++j) {
-        prev_r[j] = hrow[j] - mean_h[j];
-        prev_s[j] = s;
-      }
-    } else {
-      for (std::size_t j = 0; j < n; ++j) {
-        if (vrow[j] == 0 || active[j] == 0.0) continue;
+        if (events[j] == 0.0) continue;
+        // crossing_row for fibre j alone, as branches.
         const double r = hrow[j] - mean_h[j];
-        handle(j, s, r);
-        prev_r[j] = r;
-        prev_s[j] = s;
+        const double pr = prev_r[j];
+        if ((pr < 0.0 && r >= 0.0) || (pr > 0.0 && r <= 0.0))
+          zero_at[j] = prev_s[j] + (s - prev_s[j]) * (-pr / (r - pr));
+        const double now = (r > hyst[j] ? 1.0 : 0.0) - (r < -hyst[j] ? 1.0 : 0.0);
+        if (now != 0.0 && now != state[j]) {
+          if (state[j] != 0.0) {
+            if (sc.crossings[j] == 0.0) sc.first_cross[j] = zero_at[j];
+            sc.last_cross[j] = zero_at[j];
+            sc.crossings[j] += 1.0;
+          }
+          state[j] = now;
+        }
+      }
+      for (std::size_t j = 0; j < n; ++j) {
+        const double r = hrow[j] - mean_h[j];  // (outside the select, so that the loop vectorises)
+        const double pr = prev_r[j];
+        const double ps = prev_s[j];
+        prev_r[j] = use[j] != 0.0 ? r : pr;
+        prev_s[j] = use[j] != 0.0 ? s : ps;
       }
     }
   }
   for (std::size_t j = 0; j < n; ++j)
-    if (sc.crossings[j] >= 2)
-      out.wavelength_m[j] = 2.0 * (sc.last_cross[j] - sc.first_cross[j]) / static_cast<double>(sc.crossings[j] - 1);
+    if (sc.crossings[j] >= 2.0)
+      out.wavelength_m[j] = 2.0 * (sc.last_cross[j] - sc.first_cross[j]) / (sc.crossings[j] - 1.0);
 }
 
 // The rigid vertical motion of the whole strip over the window's rows (flutter): the mean trace
@@ -398,7 +439,11 @@ namespace {
   return true;
 }
 
-// The body of compute_profile, inlined into each of its builds below.
+// The body of compute_profile, inlined into each of its builds below. kWide: the x86-64-v3 build,
+// whose per-fibre loops compute every fibre without a branch (four per instruction); the baseline
+// (two per instruction) keeps a branch where computing every fibre costs more. Both variants do
+// the same operations on the fibres they change, so they give the same bits.
+template <bool kWide>
 [[gnu::always_inline]] inline void profile_body(const FrameWindow& window, std::uint32_t interval,
                                                 double a, double b, const IntegrationParams& params,
                                                 ProfileScratch& scratch, FlatnessProfile& out) {
@@ -476,10 +521,11 @@ namespace {
     for (std::size_t i = 0; i < f; ++i)
       scratch.row_full[i] = std::memchr(vv + i * n, 0, n) == nullptr ? 1 : 0;
     for (std::size_t i = 1; i + 1 < f; ++i) {
-      if (full[i - 1] != 0 && full[i] != 0 && full[i + 1] != 0) {
+      if (kWide && full[i - 1] != 0 && full[i] != 0 && full[i + 1] != 0) {
         // Three complete rows (the common case): whether row i has a false point, in a loop
-        // without a branch per fibre (vectorised in the x86-64-v3 build; GCC 12 does not for
-        // SSE2), and each fibre looked at only when it has.
+        // without a branch per fibre, and each fibre looked at only when it has. (GCC 12
+        // vectorises this loop for x86-64-v3 only; in the baseline build it would cost more than
+        // it saves.)
         const double* h0 = hh + (i - 1) * n;
         const double* h1 = hh + i * n;
         const double* h2 = hh + (i + 1) * n;
@@ -573,25 +619,29 @@ namespace {
   // Eq. (9), frame by frame over all fibres at once (rows are contiguous, so the common case --
   // two consecutive complete frames -- is one tight loop over the fibres), piece by piece
   // between holes. Per fibre: the last valid sample (prev_*), the accumulated excess over the
-  // flat length, whether the fibre is still valid, and how many samples were bridged.
+  // flat length, whether the fibre is still valid, and how many samples were bridged. All of it in
+  // doubles (flags 0 / 1, counts and row indices exact), so that every per-fibre loop is of one
+  // width and vectorises; fibre_ok and interpolated are written out at the end.
   scratch.excess_m.assign(n, 0.0);
-  scratch.fibre_ok.assign(n, covered > 0.0 ? 1 : 0);
-  scratch.interpolated.assign(n, 0);
+  scratch.ok_d.assign(n, covered > 0.0 ? 1.0 : 0.0);
+  scratch.interpolated_d.assign(n, 0.0);
   scratch.prev_s.assign(n, 0.0);
   scratch.prev_h.assign(n, 0.0);
-  scratch.prev_i.assign(n, 0);
-  scratch.have_prev.assign(n, 0);
+  scratch.prev_i_d.assign(n, 0.0);
+  scratch.have_prev_d.assign(n, 0.0);
+  scratch.valid_row.resize(n);
   scratch.sum_h.assign(n, 0.0);
   scratch.sum_h2.assign(n, 0.0);
   scratch.h0.assign(n, 0.0);
   scratch.count.assign(n, 0);
   double* excess = scratch.excess_m.data();
-  std::uint8_t* fok = scratch.fibre_ok.data();
-  std::uint32_t* interp = scratch.interpolated.data();
+  double* fok = scratch.ok_d.data();
+  double* interp = scratch.interpolated_d.data();
   double* prev_s = scratch.prev_s.data();
   double* prev_h = scratch.prev_h.data();
-  std::uint32_t* prev_i = scratch.prev_i.data();
-  std::uint8_t* have_prev = scratch.have_prev.data();
+  double* prev_i = scratch.prev_i_d.data();
+  double* have_prev = scratch.have_prev_d.data();
+  double* valid_row = scratch.valid_row.data();
   const double* heights = w.heights_mm.data();
   const std::uint8_t* vmask = w.valid.data();
   const double gap = params.max_gap_m;
@@ -612,8 +662,8 @@ namespace {
     for (std::size_t j = 0; j < n; ++j) {
       prev_s[j] = fr[u].s_m;
       prev_h[j] = hu[j] * 1e-3;
-      prev_i[j] = static_cast<std::uint32_t>(u);
-      have_prev[j] = 1;
+      prev_i[j] = static_cast<double>(u);
+      have_prev[j] = 1.0;
     }
     uniform = -1;
   };
@@ -624,14 +674,14 @@ namespace {
     materialise();
     const double end_s = fr[end_i].s_m;
     for (std::size_t j = 0; j < n; ++j) {
-      if (have_prev[j] == 0) {
+      if (have_prev[j] == 0.0) {
         if (clip_len(piece_s, end_s, a, b) > 0.0) {
-          if (end_s - piece_s > gap) fok[j] = 0;
-          interp[j] += static_cast<std::uint32_t>(end_i - piece_i + 1);
+          if (end_s - piece_s > gap) fok[j] = 0.0;
+          interp[j] += static_cast<double>(end_i - piece_i + 1);
         }
       } else if (prev_s[j] < end_s && clip_len(prev_s[j], end_s, a, b) > 0.0) {
-        if (end_s - prev_s[j] > gap) fok[j] = 0;
-        interp[j] += static_cast<std::uint32_t>(end_i - prev_i[j]);
+        if (end_s - prev_s[j] > gap) fok[j] = 0.0;
+        interp[j] += static_cast<double>(end_i) - prev_i[j];
       }
     }
   };
@@ -647,7 +697,7 @@ namespace {
     const std::uint8_t* vrow = vmask + i * n;
     if (i > 0 && fr[i].hole_before) {
       close_piece(i - 1);
-      std::fill_n(have_prev, n, 0);
+      std::fill_n(have_prev, n, 0.0);
       piece_i = i;
       piece_s = s;
     }
@@ -711,35 +761,80 @@ namespace {
       uniform = static_cast<std::ptrdiff_t>(i);
     } else {
       materialise();
-      for (std::size_t j = 0; j < n; ++j) {
-        if (vrow[j] == 0) continue;
-        const double h = hrow[j] * 1e-3;
-        if (have_prev[j] == 0) {
-          if (clip_len(piece_s, s, a, b) > 0.0) {
-            if (s - piece_s > gap) fok[j] = 0;
-            interp[j] += static_cast<std::uint32_t>(i - piece_i);
-          }
-        } else {
-          const double ds = s - prev_s[j];
+      // Every fibre on from its last valid sample (a row with lost samples, or after one): the
+      // chord to this row's sample where both exist, the bridging bookkeeping, and the first
+      // sample of a piece.
+      const double piece_clip = clip_len(piece_s, s, a, b) > 0.0 ? 1.0 : 0.0;
+      const double piece_far = s - piece_s > gap ? 1.0 : 0.0;
+      const double piece_rows = static_cast<double>(i - piece_i);
+      const double di = static_cast<double>(i);
+      const double lt = params.laser_tan;
+      if constexpr (kWide) {
+        // Without a branch per fibre: conditions are 0 / 1 doubles, and a fibre's excess takes its
+        // chord only where the chord counts (a select, so the same bits as the loop below).
+        for (std::size_t j = 0; j < n; ++j) valid_row[j] = vrow[j] != 0 ? 1.0 : 0.0;
+#pragma GCC ivdep
+        for (std::size_t j = 0; j < n; ++j) {
+          const double v = valid_row[j];
+          const double hp = have_prev[j];
+          const double h = hrow[j] * 1e-3;
+          const double ps = prev_s[j];
+          const double ph = prev_h[j];
+          const double pi = prev_i[j];
+          // The first sample of a piece: the stretch from the piece's start is held flat.
+          const double start = v * (1.0 - hp) * piece_clip;
           // Material coordinates of the chord's ends (see laser_tan; h in m here).
-          const double sp = prev_s[j] - params.laser_tan * prev_h[j];
-          const double sc = s - params.laser_tan * h;
+          const double ds = s - ps;
+          const double sp = ps - lt * ph;
+          const double sc = s - lt * h;
           const double dsj = sc - sp;
           const double lo = std::max(sp, a);
           const double hi = std::min(sc, b);
-          if (hi > lo && ds > 0.0 && dsj > 0.0) {
-            if (i - prev_i[j] > 1) {
-              if (ds > gap) fok[j] = 0;
-              interp[j] += static_cast<std::uint32_t>(i - prev_i[j] - 1);
-            }
-            const double dh = h - prev_h[j];
-            excess[j] += (std::sqrt(dh * dh + dsj * dsj) - dsj) * ((hi - lo) / dsj);
-          }
+          const double chord = v * hp * (hi > lo ? 1.0 : 0.0) * (ds > 0.0 ? 1.0 : 0.0) *
+                               (dsj > 0.0 ? 1.0 : 0.0);
+          const double bridged = chord * (di - pi > 1.0 ? 1.0 : 0.0);
+          const double lost = start * piece_far + bridged * (ds > gap ? 1.0 : 0.0);
+          fok[j] = lost != 0.0 ? 0.0 : fok[j];
+          interp[j] += start * piece_rows + bridged * (di - pi - 1.0);
+          const double dh = h - ph;
+          const double e = (std::sqrt(dh * dh + dsj * dsj) - dsj) * ((hi - lo) / dsj);
+          excess[j] = chord != 0.0 ? excess[j] + e : excess[j];
+          have_prev[j] = v != 0.0 ? 1.0 : hp;
+          prev_s[j] = v != 0.0 ? s : ps;
+          prev_h[j] = v != 0.0 ? h : ph;
+          prev_i[j] = v != 0.0 ? di : pi;
         }
-        have_prev[j] = 1;
-        prev_s[j] = s;
-        prev_h[j] = h;
-        prev_i[j] = static_cast<std::uint32_t>(i);
+      } else {
+        // Two fibres per instruction (SSE2) do not pay for a chord of every fibre: a branch.
+        for (std::size_t j = 0; j < n; ++j) {
+          if (vrow[j] == 0) continue;
+          const double h = hrow[j] * 1e-3;
+          if (have_prev[j] == 0.0) {
+            if (piece_clip != 0.0) {
+              if (piece_far != 0.0) fok[j] = 0.0;
+              interp[j] += piece_rows;
+            }
+          } else {
+            const double ds = s - prev_s[j];
+            const double sp = prev_s[j] - lt * prev_h[j];
+            const double sc = s - lt * h;
+            const double dsj = sc - sp;
+            const double lo = std::max(sp, a);
+            const double hi = std::min(sc, b);
+            if (hi > lo && ds > 0.0 && dsj > 0.0) {
+              if (di - prev_i[j] > 1.0) {
+                if (ds > gap) fok[j] = 0.0;
+                interp[j] += di - prev_i[j] - 1.0;
+              }
+              const double dh = h - prev_h[j];
+              excess[j] += (std::sqrt(dh * dh + dsj * dsj) - dsj) * ((hi - lo) / dsj);
+            }
+          }
+          have_prev[j] = 1.0;
+          prev_s[j] = s;
+          prev_h[j] = h;
+          prev_i[j] = di;
+        }
       }
       if (scratch.row_full[i] != 0) uniform = static_cast<std::ptrdiff_t>(i);
     }
@@ -751,9 +846,15 @@ namespace {
   }
   // The end of the data: fibres whose last valid sample is before the last row are held flat.
   close_piece(last_row);
+  scratch.fibre_ok.resize(n);
+  scratch.interpolated.resize(n);
+  for (std::size_t j = 0; j < n; ++j) {
+    scratch.fibre_ok[j] = fok[j] != 0.0 ? 1 : 0;
+    scratch.interpolated[j] = static_cast<std::uint32_t>(interp[j]);
+  }
 
   // Wave height and wavelength per fibre (eq. 2), from the trace inside [a, b].
-  wave_of_traces(w, a, b, params.wave_floor_mm, scratch, out);
+  wave_of_traces<kWide>(w, a, b, params.wave_floor_mm, scratch, out);
   for (std::size_t j = 0; j < n; ++j) {
     if (fok[j] == 0) {
       out.wave_height_mm[j] = 0.0;
@@ -879,14 +980,14 @@ namespace {
 [[gnu::flatten]] void compute_profile_baseline(const FrameWindow& window, std::uint32_t interval,
                                                double a, double b, const IntegrationParams& params,
                                                ProfileScratch& scratch, FlatnessProfile& out) {
-  profile_body(window, interval, a, b, params, scratch, out);
+  profile_body<false>(window, interval, a, b, params, scratch, out);
 }
 
 #if defined(__x86_64__)
 [[gnu::flatten, gnu::target("arch=x86-64-v3")]] void compute_profile_x86_64_v3(
     const FrameWindow& window, std::uint32_t interval, double a, double b,
     const IntegrationParams& params, ProfileScratch& scratch, FlatnessProfile& out) {
-  profile_body(window, interval, a, b, params, scratch, out);
+  profile_body<true>(window, interval, a, b, params, scratch, out);
 }
 #endif
 

@@ -148,8 +148,9 @@ struct ProfileScratch {
   std::vector<std::uint32_t> pair_count;
   std::vector<std::uint8_t> trace_ok, despiked;
   std::vector<double> mean_h, hyst, prev_r, prev_s2, zero_at, first_cross, last_cross, state, active,
-      events;
-  std::vector<std::uint32_t> interpolated, prev_i, count, crossings;
+      crossings;
+  std::vector<double> ok_d, interpolated_d, prev_i_d, have_prev_d, valid_row, use, events;
+  std::vector<std::uint32_t> interpolated, count;
   std::vector<std::uint8_t> fibre_ok, have_prev, row_full;
   ShapeResult shape;
 };

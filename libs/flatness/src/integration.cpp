@@ -183,7 +183,7 @@ template <bool kWide>
   for (std::size_t j = 0; j < n; ++j) {
     out.wave_height_mm[j] = 0.0;
     out.wavelength_m[j] = 0.0;
-    const std::uint32_t m = sc.count[j];
+    const double m = sc.count[j];
     if (m < 3) {
       sc.hyst[j] = -1.0;  // no wave estimate
       continue;
@@ -276,6 +276,7 @@ template <bool kWide>
 // of the fibres that are flat over [a, b] (see IntegrationParams::rigid_motion_compensation).
 // On success `sc.corrected` holds the heights minus that trace (row-major like the window),
 // `out.rigid_*` say what was removed, and true is returned; false leaves the heights as they are.
+template <bool kWide>
 [[gnu::always_inline]] inline bool remove_rigid_motion(const FrameWindow& w, double a, double b,
                                                        const IntegrationParams& params,
                                                        ProfileScratch& sc, FlatnessProfile& out) {
@@ -300,21 +301,42 @@ template <bool kWide>
   auto accumulate = [&](std::ptrdiff_t ref, std::size_t count) __attribute__((always_inline)) {
     sc.pair_sum.assign(count, 0.0);
     sc.pair_sum2.assign(count, 0.0);
-    sc.pair_count.assign(count, 0);
+    sc.pair_count.assign(count, 0.0);
+    sc.valid_row.resize(n);
     double* s1 = sc.pair_sum.data();
     double* s2 = sc.pair_sum2.data();
-    std::uint32_t* c = sc.pair_count.data();
+    double* c = sc.pair_count.data();
+    double* vd = sc.valid_row.data();
     for (std::size_t i = i0; i < i1; ++i) {
       const double* row = h + i * n;
       const std::uint8_t* vr = v + i * n;
       const bool full = std::memchr(vr, 0, n) == nullptr;
+      if (kWide && !full) {
+        // Without a branch per fibre: a sample adds where both ends are valid (selects, so the
+        // same bits as the loops below).
+        if (ref >= 0 && vr[ref] == 0) continue;
+        for (std::size_t j = 0; j < n; ++j) vd[j] = vr[j] != 0 ? 1.0 : 0.0;
+        const double base = ref >= 0 ? row[ref] : 0.0;
+        const std::size_t step = ref == -2 ? 1 : 0;  // the other end: the neighbour or the base
+#pragma GCC ivdep
+        for (std::size_t j = 0; j < count; ++j) {
+          const double m = vd[j] * (step != 0 ? vd[j + step] : 1.0);
+          const double x = row[j] - (step != 0 ? row[j + step] : base);
+          const double a1 = s1[j];
+          const double a2 = s2[j];
+          s1[j] = m != 0.0 ? a1 + x : a1;
+          s2[j] = m != 0.0 ? a2 + x * x : a2;
+          c[j] += m;
+        }
+        continue;
+      }
       if (ref == -2) {  // neighbours
         if (full) {
           for (std::size_t j = 0; j < count; ++j) {
             const double x = row[j] - row[j + 1];
             s1[j] += x;
             s2[j] += x * x;
-            ++c[j];
+            c[j] += 1.0;
           }
         } else {
           for (std::size_t j = 0; j < count; ++j) {
@@ -322,7 +344,7 @@ template <bool kWide>
             const double x = row[j] - row[j + 1];
             s1[j] += x;
             s2[j] += x * x;
-            ++c[j];
+            c[j] += 1.0;
           }
         }
         continue;
@@ -334,7 +356,7 @@ template <bool kWide>
           const double x = row[j] - base;
           s1[j] += x;
           s2[j] += x * x;
-          ++c[j];
+          c[j] += 1.0;
         }
       } else {
         for (std::size_t j = 0; j < count; ++j) {
@@ -342,15 +364,15 @@ template <bool kWide>
           const double x = row[j] - base;
           s1[j] += x;
           s2[j] += x * x;
-          ++c[j];
+          c[j] += 1.0;
         }
       }
     }
   };
   // Variance of the accumulated x[j]; -1 with fewer than half the rows (too few to judge).
   auto variance = [&](std::size_t j) {
-    const std::uint32_t m = sc.pair_count[j];
-    if (2 * static_cast<std::size_t>(m) < rows_in || m < 3) return -1.0;
+    const double m = sc.pair_count[j];
+    if (2.0 * m < static_cast<double>(rows_in) || m < 3.0) return -1.0;
     const double mean = sc.pair_sum[j] / m;
     return std::max(0.0, sc.pair_sum2[j] / m - mean * mean);
   };
@@ -361,7 +383,7 @@ template <bool kWide>
   sc.sorted_var.clear();
   for (std::size_t j = 0; j < n; ++j) {
     sc.trace_var[j] = variance(j);
-    sc.mean_h[j] = sc.pair_count[j] > 0 ? sc.pair_sum[j] / sc.pair_count[j] : 0.0;
+    sc.mean_h[j] = sc.pair_count[j] > 0.0 ? sc.pair_sum[j] / sc.pair_count[j] : 0.0;
     if (sc.trace_var[j] >= 0.0) sc.sorted_var.push_back(sc.trace_var[j]);
   }
   if (sc.sorted_var.size() < need) return false;
@@ -483,7 +505,7 @@ template <bool kWide>
   }
   out.rigid_motion_mm = 0.0;
   out.rigid_reference_fibres = 0;
-  if (params.rigid_motion_compensation && remove_rigid_motion(w, a, b, params, scratch, out)) {
+  if (params.rigid_motion_compensation && remove_rigid_motion<kWide>(w, a, b, params, scratch, out)) {
     w.heights_mm = std::span<const double>(scratch.corrected.data(), scratch.corrected.size());
   }
   // A sample far from the mean of its two neighbours in time, which agree with each other, is a
@@ -633,7 +655,7 @@ template <bool kWide>
   scratch.sum_h.assign(n, 0.0);
   scratch.sum_h2.assign(n, 0.0);
   scratch.h0.assign(n, 0.0);
-  scratch.count.assign(n, 0);
+  scratch.count.assign(n, 0.0);
   double* excess = scratch.excess_m.data();
   double* fok = scratch.ok_d.data();
   double* interp = scratch.interpolated_d.data();
@@ -707,23 +729,51 @@ template <bool kWide>
       double* sh = scratch.sum_h.data();
       double* sh2 = scratch.sum_h2.data();
       const double* h0 = scratch.h0.data();
-      std::uint32_t* cnt = scratch.count.data();
+      double* cnt = scratch.count.data();
       for (std::size_t j = 0; j < n; ++j) {
         const double d = hrow[j] - h0[j];
         sh[j] += d;
         sh2[j] += d * d;
-        ++cnt[j];
+        cnt[j] += 1.0;
+      }
+    } else if (in_interval && kWide) {
+      // The same without a branch per fibre: a fibre's first valid sample becomes its h0, and
+      // only valid samples add (selects, so the same bits as the loop below).
+      double* sh = scratch.sum_h.data();
+      double* sh2 = scratch.sum_h2.data();
+      double* h0 = scratch.h0.data();
+      double* cnt = scratch.count.data();
+      if (!all_started) {
+        all_started = true;
+        for (std::size_t j = 0; j < n; ++j)
+          all_started = all_started && (vrow[j] != 0 || cnt[j] > 0.0);
+      }
+      for (std::size_t j = 0; j < n; ++j) valid_row[j] = vrow[j] != 0 ? 1.0 : 0.0;
+#pragma GCC ivdep
+      for (std::size_t j = 0; j < n; ++j) {
+        const double v = valid_row[j];
+        const double c = cnt[j];
+        const double h = hrow[j];
+        const double first = (c == 0.0 ? 1.0 : 0.0) * v;
+        const double base = first != 0.0 ? h : h0[j];
+        const double d = h - base;
+        const double s1 = sh[j];
+        const double s2 = sh2[j];
+        h0[j] = base;
+        sh[j] = v != 0.0 ? s1 + d : s1;
+        sh2[j] = v != 0.0 ? s2 + d * d : s2;
+        cnt[j] = c + v;
       }
     } else if (in_interval) {
       all_started = true;
       for (std::size_t j = 0; j < n; ++j) {
-        all_started = all_started && (vrow[j] != 0 || scratch.count[j] > 0);
+        all_started = all_started && (vrow[j] != 0 || scratch.count[j] > 0.0);
         if (vrow[j] == 0) continue;
-        if (scratch.count[j] == 0) scratch.h0[j] = hrow[j];
+        if (scratch.count[j] == 0.0) scratch.h0[j] = hrow[j];
         const double d = hrow[j] - scratch.h0[j];
         scratch.sum_h[j] += d;
         scratch.sum_h2[j] += d * d;
-        ++scratch.count[j];
+        scratch.count[j] += 1.0;
       }
     }
     if (uniform >= 0 && static_cast<std::size_t>(uniform) == i - 1 && scratch.row_full[i] != 0) {

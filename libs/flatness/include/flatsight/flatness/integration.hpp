@@ -145,12 +145,13 @@ struct FrameWindow {
 struct ProfileScratch {
   std::vector<double> excess_m, prev_s, prev_h, sum_h, sum_h2, h0;
   std::vector<double> corrected, trace, trace_var, sorted_var, pair_sum, pair_sum2, elongation;
-  std::vector<std::uint32_t> pair_count;
+  std::vector<double> pair_count;
   std::vector<std::uint8_t> trace_ok, despiked;
   std::vector<double> mean_h, hyst, prev_r, prev_s2, zero_at, first_cross, last_cross, state, active,
       crossings;
   std::vector<double> ok_d, interpolated_d, prev_i_d, have_prev_d, valid_row, use, events;
-  std::vector<std::uint32_t> interpolated, count;
+  std::vector<double> count;
+  std::vector<std::uint32_t> interpolated;
   std::vector<std::uint8_t> fibre_ok, have_prev, row_full;
   ShapeResult shape;
 };

@@ -307,6 +307,7 @@ template <bool kWide>
     double* s2 = sc.pair_sum2.data();
     double* c = sc.pair_count.data();
     double* vd = sc.valid_row.data();
+    double full_rows = 0.0;  // complete rows count for every fibre: added to c at the end
     for (std::size_t i = i0; i < i1; ++i) {
       const double* row = h + i * n;
       const std::uint8_t* vr = v + i * n;
@@ -332,11 +333,11 @@ template <bool kWide>
       }
       if (ref == -2) {  // neighbours
         if (full) {
+          full_rows += 1.0;
           for (std::size_t j = 0; j < count; ++j) {
             const double x = row[j] - row[j + 1];
             s1[j] += x;
             s2[j] += x * x;
-            c[j] += 1.0;
           }
         } else {
           for (std::size_t j = 0; j < count; ++j) {
@@ -352,11 +353,11 @@ template <bool kWide>
       const double base = ref >= 0 ? row[ref] : 0.0;
       if (ref >= 0 && vr[ref] == 0) continue;
       if (full) {
+        full_rows += 1.0;
         for (std::size_t j = 0; j < count; ++j) {
           const double x = row[j] - base;
           s1[j] += x;
           s2[j] += x * x;
-          c[j] += 1.0;
         }
       } else {
         for (std::size_t j = 0; j < count; ++j) {
@@ -368,6 +369,7 @@ template <bool kWide>
         }
       }
     }
+    for (std::size_t j = 0; j < count; ++j) c[j] += full_rows;
   };
   // Variance of the accumulated x[j]; -1 with fewer than half the rows (too few to judge).
   auto variance = [&](std::size_t j) {
@@ -713,6 +715,7 @@ template <bool kWide>
   const double k_tan = params.laser_tan * 1e-3;
   std::size_t last_row = f - 1;
   bool all_started = false;  // every fibre has its first trace sample (h0)
+  double trace_full_rows = 0.0;  // complete rows summed once every fibre had started
   for (std::size_t i = 0; i < f; ++i) {
     const double s = fr[i].s_m;
     const double* hrow = heights + i * n;
@@ -729,13 +732,12 @@ template <bool kWide>
       double* sh = scratch.sum_h.data();
       double* sh2 = scratch.sum_h2.data();
       const double* h0 = scratch.h0.data();
-      double* cnt = scratch.count.data();
       for (std::size_t j = 0; j < n; ++j) {
         const double d = hrow[j] - h0[j];
         sh[j] += d;
         sh2[j] += d * d;
-        cnt[j] += 1.0;
       }
+      trace_full_rows += 1.0;  // added to every fibre's count below
     } else if (in_interval && kWide) {
       // The same without a branch per fibre: a fibre's first valid sample becomes its h0, and
       // only valid samples add (selects, so the same bits as the loop below).
@@ -896,6 +898,7 @@ template <bool kWide>
   }
   // The end of the data: fibres whose last valid sample is before the last row are held flat.
   close_piece(last_row);
+  for (std::size_t j = 0; j < n; ++j) scratch.count[j] += trace_full_rows;
   scratch.fibre_ok.resize(n);
   scratch.interpolated.resize(n);
   for (std::size_t j = 0; j < n; ++j) {

@@ -98,8 +98,8 @@ BENCHMARK(BM_ComputeProfile)
     ->Unit(benchmark::kMicrosecond);
 
 // As BM_ComputeProfile with rigid-motion removal, 40 frames, and a share of the samples lost at
-// random (per mille: 10 is one sample in a hundred, as with a degraded laser), so that most rows
-// have a lost sample and take the path that keeps track of each fibre.
+// random (per mille: 10 is one sample in a hundred, as with a degraded laser; then 87 % of the
+// rows have a lost sample, 18 % at 1 per mille) and take the path that keeps track of each fibre.
 void BM_ComputeProfileLost(benchmark::State& state) {
   const Interval data(40, static_cast<double>(state.range(0)) * 1e-3);
   IntegrationParams params;
@@ -130,9 +130,13 @@ BENCHMARK(BM_ComputeProfileLost)
   }
 }
 void eq9_bare_baseline(const Interval& data, std::vector<double>& len) { eq9_bare_body(data, len); }
+#if defined(__x86_64__)
 [[gnu::target("arch=x86-64-v3")]] void eq9_bare_v3(const Interval& data, std::vector<double>& len) {
   eq9_bare_body(data, len);
 }
+#else
+void eq9_bare_v3(const Interval& data, std::vector<double>& len) { eq9_bare_body(data, len); }
+#endif
 
 // Arguments: frames; the build (as BM_ComputeProfile).
 void BM_Eq9BareLoop(benchmark::State& state) {

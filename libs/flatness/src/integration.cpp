@@ -236,8 +236,9 @@ template <bool kWide>
       for (std::size_t j = 0; j < n; ++j) {
         const double r = hrow[j] - mean_h[j];
         const double pr = prev_r[j];
-        // A sign change or a zero (residuals are mm: pr * r does not underflow).
-        const double cross = (pr * r < 0.0 ? 1.0 : 0.0) + (r == 0.0 ? 1.0 : 0.0);
+        // The crossing condition of crossing_row, exactly.
+        const double cross = (pr < 0.0 ? 1.0 : 0.0) * (r >= 0.0 ? 1.0 : 0.0) +
+                             (pr > 0.0 ? 1.0 : 0.0) * (r <= 0.0 ? 1.0 : 0.0);
         const double now = (r > hyst[j] ? 1.0 : 0.0) - (r < -hyst[j] ? 1.0 : 0.0);
         events[j] = (cross + now * (now - state[j])) * use[j];
       }

@@ -17,24 +17,34 @@ using namespace flatsight::flatness;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr int kFibres = 200;
+
+// How a test window is made.
+struct Spec {
+  int frames = 41;
+  int fibres = 200;
+  double lost = 0.01;      // fraction of samples lost at random
+  bool nan_lost = false;   // lost samples hold NaN (as the services store them), else a number
+  bool head = false;       // the window starts at the strip's head
+  bool tail = false;       // the strip ends inside the window
+};
 
 // One window of `frames` rows over about [0, 2] m: waves on the edges, a flat middle (so that the
 // rigid-motion removal has a reference), the strip's flutter, sensor noise, lost samples, whole
-// lost rows, false points and a hole. Everything the profile's branches look at.
+// lost rows, false points and a hole.
 struct Window {
   std::vector<FrameRecord> records;
   std::vector<double> heights;
   std::vector<std::uint8_t> valid;
   std::vector<float> x_mm;
-  bool head = false;
+  Spec spec;
 
-  Window(int frames, std::uint32_t seed, bool strip_start) : head(strip_start) {
+  Window(const Spec& sp, std::uint32_t seed) : spec(sp) {
     std::mt19937 rng(seed);
     std::normal_distribution<double> noise(0.0, 0.04);
     std::uniform_real_distribution<double> unit(0.0, 1.0);
-    const auto f = static_cast<std::size_t>(frames);
-    const std::size_t n = kFibres;
+    const auto f = static_cast<std::size_t>(sp.frames);
+    const auto n = static_cast<std::size_t>(sp.fibres);
+    const int frames = sp.frames;
     records.resize(f);
     heights.resize(f * n);
     valid.assign(f * n, 1);
@@ -50,27 +60,34 @@ struct Window {
       const double flutter =
           0.3 * std::sin(2.0 * kPi * s / 1.5) + 0.1 * std::sin(2.0 * kPi * s / 0.6);
       for (std::size_t j = 0; j < n; ++j) {
-        const double u = (2.0 * static_cast<double>(j) + 1.0) / kFibres - 1.0;
+        const double u = (2.0 * static_cast<double>(j) + 1.0) / static_cast<double>(n) - 1.0;
         const double edge = std::max(0.0, std::fabs(u) - 0.5) * 2.0;  // 0 in the middle half
         const double wave = 4.0 * edge * edge * std::sin(2.0 * kPi * s / (u < 0 ? 0.8 : 1.1) + u);
         heights[i * n + j] = 5.0 + flutter + wave + noise(rng);
         x_mm[i * n + j] = static_cast<float>(750.0 * u);
-        if (unit(rng) < 0.01) valid[i * n + j] = 0;                           // lost samples
+        if (unit(rng) < sp.lost) valid[i * n + j] = 0;  // lost samples
         if (unit(rng) < 0.003) heights[i * n + j] += unit(rng) < 0.5 ? 3.0 : -3.0;  // false points
       }
     }
     // A lost run of one fibre; with frames close enough to bridge it, a row lost across the width;
     // a hole in the frames.
-    for (std::size_t i = 10; i < 16 && i < f; ++i) valid[i * n + 37] = 0;
+    for (std::size_t i = 10; i < 14 && i < f; ++i) valid[i * n + n / 5] = 0;
     if (f > 30) {
       std::fill_n(valid.begin() + static_cast<std::ptrdiff_t>(20 * n), n, std::uint8_t{0});
       records[30].hole_before = true;
     }
+    // The strip's tail: nothing after the second-to-last row in the last fibres.
+    if (sp.tail)
+      for (std::size_t j = n - n / 4; j < n; ++j) valid[(f - 1) * n + j] = 0;
+    if (sp.nan_lost)
+      for (std::size_t k = 0; k < valid.size(); ++k)
+        if (valid[k] == 0) heights[k] = k % 7 == 0 ? INFINITY : NAN;
   }
 
   FrameWindow window() const {
-    FrameWindow w{records, heights, valid, x_mm, kFibres};
-    w.strip_start = head;
+    FrameWindow w{records, heights, valid, x_mm, spec.fibres};
+    w.strip_start = spec.head;
+    w.strip_end = spec.tail;
     return w;
   }
 };
@@ -138,46 +155,62 @@ TEST_CASE("the baseline and x86-64-v3 builds of the profile give the same bits",
     WARN("this processor cannot run the x86-64-v3 build: not compared");
     return;
   }
-  int compared = 0, compensated = 0, despiked = 0;
-  for (const int frames : {24, 41, 100}) {
-    for (const bool head : {false, true}) {
-      const Window data(frames, static_cast<std::uint32_t>(frames * 2 + (head ? 1 : 0)), head);
-      for (const double laser_tan : {0.0, 1.0}) {
-        for (const bool rigid : {true, false}) {
-          for (const ReferenceFibre ref :
-               {ReferenceFibre::kMean, ReferenceFibre::kShortest, ReferenceFibre::kCentre}) {
-            IntegrationParams params;
-            params.laser_tan = laser_tan;
-            params.rigid_motion_compensation = rigid;
-            params.reference = ref;
-            params.max_gap_m = 0.3;  // a lost sample at 24 frames per interval is bridged
-            ProfileScratch scratch_a, scratch_b;
-            FlatnessProfile base, v3;
-            REQUIRE(compute_profile_build(ProfileBuild::kBaseline, data.window(), 3, 0.0, 2.0,
-                                          params, scratch_a, base));
-            REQUIRE(compute_profile_build(ProfileBuild::kX86_64_v3, data.window(), 3, 0.0, 2.0,
-                                          params, scratch_b, v3));
-            INFO(frames << " frames, head " << head << ", laser_tan " << laser_tan << ", rigid "
-                        << rigid << ", reference " << static_cast<int>(ref));
-            CHECK(first_difference(base, v3) == "");
-            // And compute_profile itself runs that build on this processor.
-            FlatnessProfile dispatched;
-            compute_profile(data.window(), 3, 0.0, 2.0, params, scratch_a, dispatched);
-            CHECK(first_difference(dispatched, v3) == "");
-            ++compared;
-            compensated += base.rigid_reference_fibres > 0 ? 1 : 0;
-            despiked += base.quality.points_despiked > 0 ? 1 : 0;
-            // The profiles are real ones, not empty ones that would agree trivially.
-            CHECK(base.quality.usable);
-            CHECK(base.quality.points_interpolated > 0);
-            CHECK(base.max_iunits > 1.0);
-          }
+  // Fibre counts that are not a multiple of four leave loop remainders; few lost samples leave
+  // runs of complete rows (the fast paths); NaN and inf heights of lost samples must not leak.
+  const Spec specs[] = {
+      {.frames = 24, .fibres = 200, .lost = 0.01, .nan_lost = false, .head = false, .tail = false},
+      {.frames = 41, .fibres = 200, .lost = 0.01, .nan_lost = true, .head = true, .tail = false},
+      {.frames = 100, .fibres = 200, .lost = 0.01, .nan_lost = true, .head = false, .tail = true},
+      {.frames = 41, .fibres = 203, .lost = 0.001, .nan_lost = true, .head = false, .tail = false},
+      {.frames = 100, .fibres = 201, .lost = 0.0005, .nan_lost = false, .head = true, .tail = true},
+      {.frames = 41, .fibres = 7, .lost = 0.001, .nan_lost = true, .head = false, .tail = false},
+  };
+  int compared = 0, windows_compensated = 0;
+  std::uint32_t seed = 11;
+  for (const Spec& spec : specs) {
+    const Window data(spec, seed++);
+    int compensated = 0, despiked = 0;
+    for (const double laser_tan : {0.0, 1.0}) {
+      for (const bool rigid : {true, false}) {
+        for (const ReferenceFibre ref :
+             {ReferenceFibre::kMean, ReferenceFibre::kShortest, ReferenceFibre::kCentre}) {
+          IntegrationParams params;
+          params.laser_tan = laser_tan;
+          params.rigid_motion_compensation = rigid;
+          params.reference = ref;
+          params.max_gap_m = 0.3;  // a lost sample at 24 frames per interval is bridged
+          ProfileScratch scratch_a, scratch_b;
+          FlatnessProfile base, v3;
+          REQUIRE(compute_profile_build(ProfileBuild::kBaseline, data.window(), 3, 0.0, 2.0,
+                                        params, scratch_a, base));
+          REQUIRE(compute_profile_build(ProfileBuild::kX86_64_v3, data.window(), 3, 0.0, 2.0,
+                                        params, scratch_b, v3));
+          INFO(spec.frames << " frames, " << spec.fibres << " fibres, lost " << spec.lost
+                           << ", laser_tan " << laser_tan << ", rigid " << rigid
+                           << ", reference " << static_cast<int>(ref));
+          CHECK(first_difference(base, v3) == "");
+          // And compute_profile itself runs that build on this processor.
+          FlatnessProfile dispatched;
+          compute_profile(data.window(), 3, 0.0, 2.0, params, scratch_a, dispatched);
+          CHECK(first_difference(dispatched, v3) == "");
+          ++compared;
+          compensated += base.rigid_reference_fibres > 0 ? 1 : 0;
+          despiked += base.quality.points_despiked > 0 ? 1 : 0;
+          // The profiles are real ones, not empty ones that would agree trivially.
+          CHECK(base.quality.usable);
+          CHECK(base.quality.points_interpolated > 0);
+          CHECK(base.max_iunits > 1.0);
+          for (std::size_t j = 0; j < base.iunits.size(); ++j) CHECK(std::isfinite(base.iunits[j]));
         }
       }
     }
+    INFO(spec.frames << " frames, " << spec.fibres << " fibres, lost " << spec.lost);
+    // Each window exercised the false-point check.
+    CHECK(despiked > 0);
+    windows_compensated += compensated > 0 ? 1 : 0;
   }
+  // And most windows the rigid-motion removal (whether a flat reference is found depends on the
+  // lost samples; the 7-fibre window has too few fibres for one).
+  CHECK(windows_compensated >= 3);
   CHECK(compared == 72);
-  // The windows did exercise the rigid-motion removal and the false-point check.
-  CHECK(compensated > 0);
-  CHECK(despiked > 0);
 }

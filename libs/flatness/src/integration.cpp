@@ -163,7 +163,8 @@ namespace {
 // would eat part of the wave); H = 2 sqrt(2) RMS (exact for a sinusoid and far less sensitive to
 // one bad sample than max - min); lambda from the crossings of the trace through its mean, with a
 // hysteresis of half the RMS so that noise does not add crossings: consecutive crossings are half
-// a wavelength apart. One pass over the rows, all fibres at once.
+// a wavelength apart. One pass over the rows, all fibres at once. `sc.row_full` must mark the
+// complete rows of `w.valid` (mark_full_rows).
 template <bool kWide>
 [[gnu::always_inline]] inline void wave_of_traces(const FrameWindow& w, double a, double b,
                                                   double floor_mm, ProfileScratch& sc,
@@ -221,7 +222,7 @@ template <bool kWide>
     const double* hrow = w.heights_mm.data() + i * n;
     const std::uint8_t* vrow = w.valid.data() + i * n;
     const double* use = active;
-    if (std::memchr(vrow, 0, n) != nullptr) {  // lost samples: those are not used
+    if (sc.row_full[i] == 0) {  // lost samples: those are not used
       for (std::size_t j = 0; j < n; ++j) sc.use[j] = vrow[j] != 0 ? active[j] : 0.0;
       use = sc.use.data();
     }
@@ -277,6 +278,7 @@ template <bool kWide>
 // of the fibres that are flat over [a, b] (see IntegrationParams::rigid_motion_compensation).
 // On success `sc.corrected` holds the heights minus that trace (row-major like the window),
 // `out.rigid_*` say what was removed, and true is returned; false leaves the heights as they are.
+// `sc.row_full` must mark the complete rows of `w.valid` (mark_full_rows).
 template <bool kWide>
 [[gnu::always_inline]] inline bool remove_rigid_motion(const FrameWindow& w, double a, double b,
                                                        const IntegrationParams& params,
@@ -312,7 +314,7 @@ template <bool kWide>
     for (std::size_t i = i0; i < i1; ++i) {
       const double* row = h + i * n;
       const std::uint8_t* vr = v + i * n;
-      const bool full = std::memchr(vr, 0, n) == nullptr;
+      const bool full = sc.row_full[i] != 0;
       if (kWide && !full) {
         // Without a branch per fibre: a sample adds where both ends are valid (selects, so the
         // same bits as the loops below).
@@ -464,6 +466,15 @@ template <bool kWide>
   return true;
 }
 
+// Whether each row of the window is complete (every fibre valid): row_full[i] = 1 or 0.
+inline void mark_full_rows(const FrameWindow& w, std::vector<std::uint8_t>& row_full) {
+  const std::size_t n = static_cast<std::size_t>(w.fibre_count);
+  const std::size_t f = w.frames.size();
+  row_full.resize(f);
+  for (std::size_t i = 0; i < f; ++i)
+    row_full[i] = std::memchr(w.valid.data() + i * n, 0, n) == nullptr ? 1 : 0;
+}
+
 // The body of compute_profile, inlined into each of its builds below. kWide: the x86-64-v3 build,
 // whose per-fibre loops compute every fibre without a branch (four per instruction); the baseline
 // (two per instruction) keeps a branch where computing every fibre costs more. Both variants do
@@ -508,6 +519,9 @@ template <bool kWide>
   }
   out.rigid_motion_mm = 0.0;
   out.rigid_reference_fibres = 0;
+  // Complete rows of the window as measured; updated below if false points are left out. Every
+  // pass over the rows reads it instead of scanning the validity again.
+  mark_full_rows(w, scratch.row_full);
   if (params.rigid_motion_compensation && remove_rigid_motion<kWide>(w, a, b, params, scratch, out)) {
     w.heights_mm = std::span<const double>(scratch.corrected.data(), scratch.corrected.size());
   }
@@ -540,11 +554,7 @@ template <bool kWide>
       }
       return f;
     };
-    // Which rows are complete (every fibre valid), before the false points are taken out.
-    scratch.row_full.resize(f);
-    const std::uint8_t* full = scratch.row_full.data();
-    for (std::size_t i = 0; i < f; ++i)
-      scratch.row_full[i] = std::memchr(vv + i * n, 0, n) == nullptr ? 1 : 0;
+    const std::uint8_t* full = scratch.row_full.data();  // before the false points are left out
     for (std::size_t i = 1; i + 1 < f; ++i) {
       if (kWide && full[i - 1] != 0 && full[i] != 0 && full[i + 1] != 0) {
         // Three complete rows (the common case): whether row i has a false point, in a loop
@@ -588,7 +598,10 @@ template <bool kWide>
       }
     };
     if (w.strip_start) ends(0, 1, 2);
-    if (dv != nullptr) w.valid = std::span<const std::uint8_t>(scratch.despiked.data(), scratch.despiked.size());
+    if (dv != nullptr) {
+      w.valid = std::span<const std::uint8_t>(scratch.despiked.data(), scratch.despiked.size());
+      mark_full_rows(w, scratch.row_full);
+    }
   }
   // At the strip's head and tail: only the material every fibre was measured on, false points left out
   // (coverage stays relative to the interval asked for).
@@ -670,12 +683,6 @@ template <bool kWide>
   const double* heights = w.heights_mm.data();
   const std::uint8_t* vmask = w.valid.data();
   const double gap = params.max_gap_m;
-
-  // Which rows are complete (every fibre valid).
-  scratch.row_full.assign(f, 0);
-  for (std::size_t i = 0; i < f; ++i) {
-    scratch.row_full[i] = std::memchr(vmask + i * n, 0, n) == nullptr ? 1 : 0;
-  }
 
   // While `uniform` >= 0 every fibre's last valid sample is row `uniform` (per-fibre state is not
   // kept up to date; `materialise` writes it out when a row with invalid fibres comes).

@@ -527,9 +527,12 @@ template <bool kWide>
   }
   // A sample far from the mean of its two neighbours in time, which agree with each other, is a
   // false stripe point (a streak or a reflection linked into the stripe): left out (bridged). The
-  // strip's first row (its head) has neighbours on one side only: a sample there is false when it
-  // is far from the next sample and the next two agree. (The first and last rows of any other
-  // window have neighbours outside it, and are judged in the windows that hold them.)
+  // window's first and last rows have neighbours on one side only in it: a sample there is false
+  // when it is far from the straight line through its next two samples inward and those agree.
+  // Those rows are judged in every window that holds them, since each window integrates the
+  // stretch from its first row to its interval's start and from its end to its last row: a false
+  // point there, left out only in the neighbouring window where it is an inner row, would add its
+  // height step to this one.
   if (params.trace_despike_mm > 0.0 && f >= 3) {
     const double* hh = w.heights_mm.data();
     const std::uint8_t* vv = w.valid.data();
@@ -588,16 +591,19 @@ template <bool kWide>
         if (d > tol && d > 3.0 * std::fabs(hq - hp)) drop(c);
       }
     }
-    // One-sided: row r, its neighbour `near` and the next one `far`.
+    // One-sided: row r against the line through its neighbour `near` and the next one `far`. A
+    // lone false point of height e is e off that line, as it is off its neighbours' mean above;
+    // the guard, 3 times the neighbours' difference over two rows there, is 6 times it over one.
     auto ends = [&](std::size_t r, std::size_t near, std::size_t far) {
       for (std::size_t j = 0; j < n; ++j) {
         const std::size_t c = r * n + j, c1 = near * n + j, c2 = far * n + j;
         if (vv[c] == 0 || vv[c1] == 0 || vv[c2] == 0) continue;
-        const double d = std::fabs(hh[c] - hh[c1]);
-        if (d > tol && d > 3.0 * std::fabs(hh[c1] - hh[c2])) drop(c);
+        const double d = std::fabs(hh[c] - (2.0 * hh[c1] - hh[c2]));
+        if (d > tol && d > 6.0 * std::fabs(hh[c1] - hh[c2])) drop(c);
       }
     };
-    if (w.strip_start) ends(0, 1, 2);
+    ends(0, 1, 2);
+    ends(f - 1, f - 2, f - 3);
     if (dv != nullptr) {
       w.valid = std::span<const std::uint8_t>(scratch.despiked.data(), scratch.despiked.size());
       mark_full_rows(w, scratch.row_full);

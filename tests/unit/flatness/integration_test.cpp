@@ -693,6 +693,39 @@ TEST_CASE("a false point next to a lost sample, or in the first frame, is left o
   CHECK(p[0].iunits[3] == Approx(p[0].iunits[4]).margin(0.2));
 }
 
+TEST_CASE("a false point in the frames around an interval's start or end is left out of both intervals",
+          "[flatness]") {
+  // At 0.97 m/s and 50 frames/s the frames are 19.4 mm apart: frame 103 (1.998 m) is the last
+  // before the 2 m boundary and frame 104 (2.018 m) the first after it. Each interval integrates
+  // the stretch between those two frames up to its boundary, so each window holds both: frame 103
+  // is the second interval's first row, frame 104 the first interval's last. Fibre 3 is 25 mm too
+  // high in frame 103, fibre 5 in frame 104; all 8 fibres carry the same 20 I-unit wave.
+  Line line;
+  line.params.fibre_count = 8;
+  line.params.reference = ReferenceFibre::kMean;
+  line.speed_mps = 0.97;
+  line.fps = 50.0;
+  line.length_m = 4.1;
+  const double pp = 2.0 * 1.0 / kPi * std::sqrt(20e-5) * 1e3;
+  auto clean = [&](int, double s) { return 10.0 + 0.5 * pp * std::sin(2.0 * kPi * s); };
+  line.height = [&](int j, double s) {
+    const long i = std::lround(s / 0.0194);
+    return clean(j, s) + ((j == 3 && i == 103) || (j == 5 && i == 104) ? 25.0 : 0.0);
+  };
+  const auto p = line.run();
+  REQUIRE(p.size() == 2);
+  for (const auto& prof : p) {
+    // Each window leaves out both false points: one as an inner row, one as its first or last.
+    CHECK(prof.quality.points_despiked == 2);
+    // Kept, a 25 mm step over 19.4 mm of travel would add some 2000 I-units to the fibre. Left
+    // out of the window whose end row it is, the fibre's height is held flat over the 18 mm from
+    // its last sample to the boundary (the window has no sample beyond to bridge to), where this
+    // wave is steepest (slope 0.028): 0.028^2 / 2 * 18 / 2000 = 0.35 I-units less.
+    CHECK(prof.iunits[3] == Approx(prof.iunits[0]).margin(0.5));
+    CHECK(prof.iunits[5] == Approx(prof.iunits[0]).margin(0.5));
+  }
+}
+
 TEST_CASE("at the strip's tail the last interval ends where every fibre was last measured",
           "[flatness]") {
   Line line = identical_waves();

@@ -216,6 +216,63 @@ TEST_CASE("emulator frames arrive over DDS in another process with rising sequen
   stop_cleanly(acq);
 }
 
+TEST_CASE("with --wait-for-readers the camera starts once frames and speed have readers, and they get frame 0",
+          "[acquisition][system]") {
+  const std::string dir = flatsight::testing::temp_dir("acq-wait");
+  const std::string config = write_file(
+      dir, "acquisition.yaml",
+      "emulator:\n  scenario: " + source_dir() + "/deploy/scenarios/clean.yaml\ncamera:\n  frames_per_m: 0\n"
+      "  rate_hz: 25\nspeed:\n  source: emulator\n");
+  Process acq({flatsight::testing::bin("flatsight-acquisition"), "--config", config, "--wait-for-readers", "60"},
+              env());
+  // Nobody reads yet: it waits (at 25 Hz, 2 s would be 50 frames lost without the option).
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  REQUIRE(acq.running());
+  CHECK(acq.err().find("waiting up to 60.0 s for readers") != std::string::npos);
+  auto p = participant();
+  fsdds::Reader<fsdds::FrameTypeSupport> frames(*p, fsdds::kFramesTopic, 16);
+  fsdds::Reader<idl::HealthPubSubType> health(*p, fsdds::kHealthTopic, 64);
+  // Frames alone are not enough: the speed has no reader yet.
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  CHECK(frames.received() == 0);
+  fsdds::Reader<idl::SpeedSamplePubSubType> speed(*p, fsdds::kSpeedTopic, 256);
+  const auto got = collect_frames(frames, 10, 20);
+  INFO("acquisition stderr: " << acq.err());
+  REQUIRE(got.size() == 10);
+  CHECK(got.front().seq == 0);
+  check_rising(got);
+  auto s = speed.pop_for(std::chrono::seconds(5));
+  REQUIRE(s);
+  CHECK(s->sample.seq() == 0);
+  // Health names the matched readers (this process's).
+  auto report = health_where(health, 5, [](const idl::Health& h) { return counter(h, "frames_readers") >= 0; });
+  REQUIRE(report);
+  CHECK(counter(*report, "frames_readers") == 1);
+  CHECK(counter(*report, "speed_readers") == 1);
+  stop_cleanly(acq);
+}
+
+TEST_CASE("with --wait-for-readers and no reader the camera starts after the wait, with a warning",
+          "[acquisition][system]") {
+  const std::string dir = flatsight::testing::temp_dir("acq-wait-timeout");
+  const std::string config = write_file(
+      dir, "acquisition.yaml",
+      "emulator:\n  scenario: " + source_dir() + "/deploy/scenarios/clean.yaml\ncamera:\n  frames_per_m: 0\n"
+      "  rate_hz: 25\nspeed:\n  source: emulator\n");
+  Process acq({flatsight::testing::bin("flatsight-acquisition"), "--config", config, "--wait-for-readers", "1"},
+              env());
+  auto p = participant();
+  fsdds::Reader<idl::HealthPubSubType> health(*p, fsdds::kHealthTopic, 64);
+  // The health publisher comes with the camera, after the wait: frames are counted, none read.
+  auto report = health_where(health, 20, [](const idl::Health& h) { return counter(h, "frames") > 10; });
+  INFO("acquisition stderr: " << acq.err());
+  REQUIRE(report);
+  CHECK(counter(*report, "frames_readers") == 0);
+  CHECK(acq.err().find("WARNING: after 1.0 s flatsight/frames has 0 reader(s) and flatsight/speed 0: "
+                       "starting anyway") != std::string::npos);
+  stop_cleanly(acq);
+}
+
 TEST_CASE("the frame rate follows the emulated strip speed", "[acquisition][system]") {
   const std::string dir = flatsight::testing::temp_dir("acq-ramp");
   const std::string config = write_file(dir, "acquisition.yaml",

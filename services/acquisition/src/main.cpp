@@ -2,6 +2,7 @@
 // flatsight/frames and flatsight/speed, the frame rate following the strip speed.
 #include <CLI/CLI.hpp>
 
+#include <chrono>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -29,6 +30,8 @@ class DdsOutputs final : public acq::Outputs {
       : frames_(participant, fsdds::kFramesTopic), speed_(participant, fsdds::kSpeedTopic) {}
   bool write_frame(const flatsight::idl::Frame& frame) override { return frames_.write(frame); }
   bool write_speed(const flatsight::idl::SpeedSample& sample) override { return speed_.write(sample); }
+  int frame_readers() const { return frames_.matched(); }
+  int speed_readers() const { return speed_.matched(); }
 
  private:
   fsdds::Writer<fsdds::FrameTypeSupport> frames_;
@@ -89,12 +92,18 @@ int main(int argc, char** argv) {
   std::string config_file;
   int domain = -1;
   std::string profiles;
+  double wait_for_readers_s = 0.0;
   app.add_option("--config", config_file, "configuration file (e.g. deploy/config/acquisition.yaml)")
       ->required();
   app.add_option("--domain", domain, "DDS domain (default: $FLATSIGHT_DOMAIN, else 0)")
       ->check(CLI::Range(0, 232));
   app.add_option("--dds-profiles", profiles,
                  "Fast DDS XML profiles (default: $FLATSIGHT_DDS_PROFILES, else Fast DDS defaults)");
+  app.add_option("--wait-for-readers", wait_for_readers_s,
+                 "start the camera only once flatsight/frames and flatsight/speed each have a reader, waiting "
+                 "at most SECONDS (then start anyway, with a warning); 0, the default: start at once. With the "
+                 "emulator the strip's head then comes after its head gap, not while nobody listens")
+      ->check(CLI::Range(0.0, 600.0));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -122,6 +131,23 @@ int main(int argc, char** argv) {
   int rc = 0;
   try {
     DdsOutputs outputs(*participant);
+    // Before the sources: the emulator's scenario time 0 is when they are made.
+    if (wait_for_readers_s > 0.0) {
+      std::fprintf(stderr, "flatsight-acquisition: waiting up to %.1f s for readers of flatsight/frames and "
+                           "flatsight/speed\n", wait_for_readers_s);
+      const auto until = std::chrono::steady_clock::now() +
+                         std::chrono::milliseconds(static_cast<std::int64_t>(wait_for_readers_s * 1000.0));
+      while ((outputs.frame_readers() < 1 || outputs.speed_readers() < 1) &&
+             std::chrono::steady_clock::now() < until) {
+        if (signals.wait_for(std::chrono::milliseconds(10))) return 0;
+      }
+      if (outputs.frame_readers() < 1 || outputs.speed_readers() < 1) {
+        std::fprintf(stderr,
+                     "flatsight-acquisition: WARNING: after %.1f s flatsight/frames has %d reader(s) and "
+                     "flatsight/speed %d: starting anyway\n",
+                     wait_for_readers_s, outputs.frame_readers(), outputs.speed_readers());
+      }
+    }
     // The sources come after the DDS entities, so that the emulator's scenario time 0 is close
     // to when frames start flowing rather than before the participant's set-up.
     acq::Sources sources = acq::make_sources(config, &error);
@@ -137,7 +163,12 @@ int main(int argc, char** argv) {
                                     std::move(sources.speed), outputs, &health.processing(),
                                     &health.latency());
     FrameRateMeter meter;
-    health.on_report([&service, &meter](fsdds::HealthPublisher& h) { publish_status(service.status(), meter, h); });
+    health.on_report([&service, &meter, &outputs](fsdds::HealthPublisher& h) {
+      publish_status(service.status(), meter, h);
+      // Matched peers: 0 means nobody receives what is published.
+      h.set_counter("frames_readers", static_cast<std::uint64_t>(outputs.frame_readers()));
+      h.set_counter("speed_readers", static_cast<std::uint64_t>(outputs.speed_readers()));
+    });
     std::fprintf(stderr, "flatsight-acquisition: domain %d, camera %s, speed %s\n", participant->domain(),
                  camera_name.c_str(), speed_name.c_str());
     service.start();

@@ -120,6 +120,9 @@ int main(int argc, char** argv) {
     std::array<std::atomic<std::uint64_t>, kDefects> defects{};
     health.on_report([&](fs::dds::HealthPublisher& h) {
       h.set_counter("frames_received", frames.received());
+      // Matched peers: 0 means the link is not up yet (what reaches it before is lost).
+      h.set_counter("frames_writers", static_cast<std::uint64_t>(frames.matched()));
+      h.set_counter("strip_profiles_readers", static_cast<std::uint64_t>(profiles_out.matched()));
       h.set_counter("frames_dropped", frames.dropped());
       h.set_counter("profiles_published", published.load());
       h.set_counter("frames_unusable", bad_frames.load());

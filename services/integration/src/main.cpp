@@ -189,6 +189,9 @@ int main(int argc, char** argv) {
     };
     health.on_report([&](fs::dds::HealthPublisher& h) {
       h.set_counter("strip_profiles_received", strip_profiles.received());
+      // Matched peers: 0 means the link is not up yet (what reaches it before is lost).
+      h.set_counter("strip_profiles_writers", static_cast<std::uint64_t>(strip_profiles.matched()));
+      h.set_counter("speed_writers", static_cast<std::uint64_t>(speed.matched()));
       h.set_counter("strip_profiles_dropped", strip_profiles.dropped());
       h.set_counter("speed_received", speed.received());
       h.set_counter("speed_dropped", speed.dropped());
@@ -244,22 +247,32 @@ int main(int argc, char** argv) {
       }
     };
 
-    while (!signals.requested()) {
-      // Speed first, so that a frame finds the samples that bracket it.
+    // Speed first, so that a frame finds the samples that bracket it.
+    auto take_speed = [&] {
       while (auto s = speed.pop_for(std::chrono::milliseconds(0))) {
         integrator.add_speed(s->sample.stamp_ns(), s->sample.speed_mps(), s->sample.valid());
       }
-      auto item = strip_profiles.pop_for(std::chrono::milliseconds(20));
-      if (!item) continue;
+    };
+    // One strip profile; false when none came within `wait`.
+    auto take_profile = [&](std::chrono::milliseconds wait) {
+      auto item = strip_profiles.pop_for(wait);
+      if (!item) return false;
       const auto start_ns = fs::common::monotonic_ns();
-      while (auto s = speed.pop_for(std::chrono::milliseconds(0))) {
-        integrator.add_speed(s->sample.stamp_ns(), s->sample.speed_mps(), s->sample.valid());
-      }
+      take_speed();
       fs::integration::from_idl(item->sample, data);
       integrator.add_profile(data);
       publish_results(item->received_ns);
       copy_integrator_counters();
       health.processing().record_us((fs::common::monotonic_ns() - start_ns) / 1000.0);
+      return true;
+    };
+    while (!signals.requested()) {
+      take_speed();
+      take_profile(std::chrono::milliseconds(20));
+    }
+    // Stopping: what has already arrived is integrated too, so that nothing received is lost.
+    take_speed();
+    while (take_profile(std::chrono::milliseconds(0))) {
     }
     integrator.finish(fs::common::monotonic_ns());
     publish_results(0);

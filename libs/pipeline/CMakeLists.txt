@@ -3,11 +3,12 @@
 # and strip maps (fibres, head/tail, integration). Pure: no DDS.
 add_library(flatsight_pipeline STATIC
   src/frame_processor.cpp
+  src/integration_settings.cpp
   src/strip_integrator.cpp)
 add_library(flatsight::pipeline ALIAS flatsight_pipeline)
 target_include_directories(flatsight_pipeline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flatsight_pipeline
-  PUBLIC flatsight::stripe flatsight::geometry flatsight::flatness opencv_core)
+  PUBLIC flatsight::stripe flatsight::geometry flatsight::flatness flatsight::common opencv_core)
 flatsight_set_warnings(flatsight_pipeline)
 
 # The chain on the strip emulator, compared with its truth (flatsight chain, accuracy bench, tests).

@@ -228,7 +228,7 @@ TEST_CASE("with --wait-for-readers the camera starts once frames and speed have 
   // Nobody reads yet: it waits (at 25 Hz, 2 s would be 50 frames lost without the option).
   std::this_thread::sleep_for(std::chrono::seconds(2));
   REQUIRE(acq.running());
-  CHECK(acq.err().find("waiting up to 60.0 s for readers") != std::string::npos);
+  CHECK(acq.err().find("waiting up to 60.0 s for 1 reader(s) each of flatsight/frames") != std::string::npos);
   auto p = participant();
   fsdds::Reader<fsdds::FrameTypeSupport> frames(*p, fsdds::kFramesTopic, 16);
   fsdds::Reader<idl::HealthPubSubType> health(*p, fsdds::kHealthTopic, 64);

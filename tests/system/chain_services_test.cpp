@@ -1,16 +1,23 @@
 // The whole chain as separate processes over DDS: emulated camera -> acquisition -> extraction ->
-// integration, producing flatness profiles, strip events and the strip's map.
+// integration, producing flatness profiles, strip events and the strip's map; and `flatsight
+// integrate`, on the strip profiles and speed recorded off the wire, giving the same files.
 #include <catch2/catch.hpp>
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <thread>
 
 #include <flatsight/idl/FlatnessProfilePubSubTypes.h>
+#include <flatsight/idl/HealthPubSubTypes.h>
+#include <flatsight/idl/SpeedSamplePubSubTypes.h>
 #include <flatsight/idl/StripEventPubSubTypes.h>
+#include <flatsight/idl/StripProfilePubSubTypes.h>
 
 #include "flatsight/dds/endpoints.hpp"
+#include "flatsight/dds/frame_type.hpp"
+#include "flatsight/dds/json.hpp"
 #include "process.hpp"
 
 namespace fs = flatsight;
@@ -20,6 +27,23 @@ namespace {
 std::string source_dir() {
   const char* s = std::getenv("FLATSIGHT_SOURCE_DIR");
   return s != nullptr ? s : ".";
+}
+
+std::string read_all(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+/// A counter of the latest report of `service`, -1 while it has none.
+std::int64_t health_counter(fs::dds::Reader<fs::idl::HealthPubSubType>& health, const std::string& service,
+                            const std::string& name, std::int64_t& last) {
+  while (auto h = health.pop_for(std::chrono::milliseconds(0))) {
+    if (h->sample.service().to_string() != service) continue;
+    for (std::size_t i = 0; i < h->sample.counter_names().size(); ++i) {
+      if (h->sample.counter_names()[i].to_string() == name) last = static_cast<std::int64_t>(h->sample.counter_values()[i]);
+    }
+  }
+  return last;
 }
 }  // namespace
 
@@ -54,18 +78,44 @@ TEST_CASE("acquisition, extraction and integration over DDS produce the flatness
   REQUIRE(participant);
   fs::dds::Reader<fs::idl::FlatnessProfilePubSubType> profiles(*participant, fs::dds::kFlatnessProfilesTopic, 256);
   fs::dds::Reader<fs::idl::StripEventPubSubType> events(*participant, fs::dds::kStripEventsTopic, 16);
+  // The recording, as `flatsight echo` writes it: strip profiles and speed, every one from the
+  // first (the acquisition waits for two readers of frames and speed: the chain's and ours).
+  fs::dds::Reader<fs::idl::StripProfilePubSubType> strip_profiles(*participant, fs::dds::kStripProfilesTopic, 8192);
+  fs::dds::Reader<fs::idl::SpeedSamplePubSubType> speed(*participant, fs::dds::kSpeedTopic, 8192);
+  fs::dds::Reader<fs::dds::FrameTypeSupport> frames(*participant, fs::dds::kFramesTopic, 2);
+  fs::dds::Reader<fs::idl::HealthPubSubType> health(*participant, fs::dds::kHealthTopic, 256);
+  std::ofstream strip_profiles_jsonl(dir + "/strip_profiles.jsonl"), speed_jsonl(dir + "/speed.jsonl");
+  auto record = [&] {
+    while (auto s = strip_profiles.pop_for(std::chrono::milliseconds(0))) {
+      strip_profiles_jsonl << fs::dds::to_json(s->sample).dump() << "\n";
+    }
+    while (auto s = speed.pop_for(std::chrono::milliseconds(0))) speed_jsonl << fs::dds::to_json(s->sample).dump() << "\n";
+    while (frames.pop_for(std::chrono::milliseconds(0))) {
+    }
+  };
 
   Process integration({fs::testing::bin("flatsight-integration"), "--config", dir + "/integration.yaml"}, env);
   Process extraction({fs::testing::bin("flatsight-extraction"), "--config", dir + "/extraction.yaml"}, env);
   REQUIRE(profiles.wait_for_writers(1, std::chrono::seconds(30)));
-  std::this_thread::sleep_for(std::chrono::seconds(2));  // extraction builds its look-up table
-  Process acquisition({fs::testing::bin("flatsight-acquisition"), "--config", dir + "/acquisition.yaml"}, env);
+  REQUIRE(strip_profiles.wait_for_writers(1, std::chrono::seconds(30)));
+  // Extraction's strip profiles reach integration (and us) before the camera starts.
+  std::int64_t linked = -1;
+  const auto link_until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (health_counter(health, "extraction", "strip_profiles_readers", linked) < 2 &&
+         std::chrono::steady_clock::now() < link_until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  REQUIRE(linked >= 2);
+  Process acquisition({fs::testing::bin("flatsight-acquisition"), "--config", dir + "/acquisition.yaml",
+                       "--wait-for-readers", "30", "--readers", "2"},
+                      env);
 
   int received = 0, usable = 0;
   bool tail = false, head = false;
   float largest = 0.0f;
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(90);
   while (!tail && std::chrono::steady_clock::now() < until) {
+    record();
     if (auto p = profiles.pop_for(std::chrono::milliseconds(50))) {
       ++received;
       const auto& s = p->sample;
@@ -111,4 +161,21 @@ TEST_CASE("acquisition, extraction and integration over DDS produce the flatness
   CHECK(integration.wait(20) == 0);
   CHECK(std::filesystem::exists(dir + "/strips/strip-1/map.png"));
   CHECK(std::filesystem::exists(dir + "/strips/strip-1/profiles.csv"));
+
+  // The recording, replayed off line through the same configuration, gives the live files.
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  record();
+  CHECK(strip_profiles.dropped() == 0);
+  CHECK(speed.dropped() == 0);
+  strip_profiles_jsonl.close();
+  speed_jsonl.close();
+  Process replay({fs::testing::bin("flatsight"), "integrate", "--strip-profiles", dir + "/strip_profiles.jsonl",
+                  "--speed", dir + "/speed.jsonl", "--config", dir + "/integration.yaml", "--out", dir + "/replay",
+                  "--quiet"});
+  INFO("flatsight integrate: " << replay.err());
+  REQUIRE(replay.wait(120) == 0);
+  const std::string live = read_all(dir + "/strips/strip-1/profiles.csv");
+  CHECK(live.size() > 1000);
+  CHECK(read_all(dir + "/replay/strip-1/profiles.csv") == live);
+  CHECK(read_all(dir + "/replay/strip-1/map.png") == read_all(dir + "/strips/strip-1/map.png"));
 }

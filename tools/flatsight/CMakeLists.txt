@@ -5,6 +5,7 @@ add_executable(flatsight
   verb_echo.cpp
   verb_health.cpp
   verb_flatness.cpp
+  verb_integrate.cpp
   verb_map.cpp
   verb_extract.cpp
   verb_simulate.cpp
@@ -20,6 +21,7 @@ target_link_libraries(flatsight PRIVATE
   flatsight::flatness
   flatsight::sim
   flatsight::pipeline_sim
+  flatsight::pipeline
   opencv_imgcodecs)
 flatsight_set_warnings(flatsight)
 

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   add_health_verb(app, exit_code);
   // Verbs of the measurement libraries are registered below.
   add_flatness_verb(app, exit_code);
+  add_integrate_verb(app, exit_code);
   add_map_verb(app, exit_code);
   add_extract_verb(app, exit_code);
   add_simulate_verb(app, exit_code);

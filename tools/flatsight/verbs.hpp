@@ -13,6 +13,7 @@ void add_health_verb(CLI::App& app, int& exit_code);
 // (more verbs are declared below by the components that add them)
 void add_chain_verb(CLI::App& app, int& exit_code);
 void add_flatness_verb(CLI::App& app, int& exit_code);
+void add_integrate_verb(CLI::App& app, int& exit_code);
 void add_map_verb(CLI::App& app, int& exit_code);
 void add_extract_verb(CLI::App& app, int& exit_code);
 void add_simulate_verb(CLI::App& app, int& exit_code);

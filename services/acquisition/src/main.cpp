@@ -93,6 +93,7 @@ int main(int argc, char** argv) {
   int domain = -1;
   std::string profiles;
   double wait_for_readers_s = 0.0;
+  int readers = 1;
   app.add_option("--config", config_file, "configuration file (e.g. deploy/config/acquisition.yaml)")
       ->required();
   app.add_option("--domain", domain, "DDS domain (default: $FLATSIGHT_DOMAIN, else 0)")
@@ -104,6 +105,10 @@ int main(int argc, char** argv) {
                  "at most SECONDS (then start anyway, with a warning); 0, the default: start at once. With the "
                  "emulator the strip's head then comes after its head gap, not while nobody listens")
       ->check(CLI::Range(0.0, 600.0));
+  app.add_option("--readers", readers,
+                 "with --wait-for-readers: the readers each of flatsight/frames and flatsight/speed must have "
+                 "(default 1; a recorder or an operator's tool that must see the first frame adds one)")
+      ->check(CLI::Range(1, 64));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -133,15 +138,15 @@ int main(int argc, char** argv) {
     DdsOutputs outputs(*participant);
     // Before the sources: the emulator's scenario time 0 is when they are made.
     if (wait_for_readers_s > 0.0) {
-      std::fprintf(stderr, "flatsight-acquisition: waiting up to %.1f s for readers of flatsight/frames and "
-                           "flatsight/speed\n", wait_for_readers_s);
+      std::fprintf(stderr, "flatsight-acquisition: waiting up to %.1f s for %d reader(s) each of flatsight/frames "
+                           "and flatsight/speed\n", wait_for_readers_s, readers);
       const auto until = std::chrono::steady_clock::now() +
                          std::chrono::milliseconds(static_cast<std::int64_t>(wait_for_readers_s * 1000.0));
-      while ((outputs.frame_readers() < 1 || outputs.speed_readers() < 1) &&
+      while ((outputs.frame_readers() < readers || outputs.speed_readers() < readers) &&
              std::chrono::steady_clock::now() < until) {
         if (signals.wait_for(std::chrono::milliseconds(10))) return 0;
       }
-      if (outputs.frame_readers() < 1 || outputs.speed_readers() < 1) {
+      if (outputs.frame_readers() < readers || outputs.speed_readers() < readers) {
         std::fprintf(stderr,
                      "flatsight-acquisition: WARNING: after %.1f s flatsight/frames has %d reader(s) and "
                      "flatsight/speed %d: starting anyway\n",

@@ -537,6 +537,13 @@ template <bool kWide>
     const double* hh = w.heights_mm.data();
     const std::uint8_t* vv = w.valid.data();
     const double tol = params.trace_despike_mm;
+    // ... and more than kGuard times the difference of its neighbours, so that no wave is cut: on
+    // a sinusoid sampled k dx radians apart that ratio is about (k dx / 4) |tan phase|, which
+    // passes 1.5 only within a few degrees of a crest, where the sample is within `tol` of its
+    // neighbours' mean anyway (a 500 I-unit wave of 0.7 m at 20 frames per metre: 1.6 mm). A
+    // false point next to a step of the stripe (a weak laser line picked at a secondary peak for
+    // a few frames) is still left out at 1.5; at 3 it was not.
+    constexpr double kGuard = 1.5;
     std::uint8_t* dv = nullptr;  // a copy of the validity, made at the first false point
     auto drop = [&](std::size_t c) {
       if (dv == nullptr) {
@@ -570,7 +577,7 @@ template <bool kWide>
         std::uint64_t hits = 0;
         for (std::size_t j = 0; j < n; ++j) {
           const double d = std::fabs(h1[j] - 0.5 * (h0[j] + h2[j]));
-          hits |= static_cast<std::uint64_t>((d > tol) & (d > 3.0 * std::fabs(h2[j] - h0[j])));
+          hits |= static_cast<std::uint64_t>((d > tol) & (d > kGuard * std::fabs(h2[j] - h0[j])));
         }
         if (hits == 0) continue;
       }
@@ -579,7 +586,7 @@ template <bool kWide>
         if (vv[c] == 0) continue;
         if (vv[c - n] != 0 && vv[c + n] != 0) {
           const double d = std::fabs(hh[c] - 0.5 * (hh[c - n] + hh[c + n]));
-          if (d > tol && d > 3.0 * std::fabs(hh[c + n] - hh[c - n])) drop(c);
+          if (d > tol && d > kGuard * std::fabs(hh[c + n] - hh[c - n])) drop(c);
           continue;
         }
         // A neighbour is missing: the nearest valid ones, interpolated to row i.
@@ -588,18 +595,18 @@ template <bool kWide>
         const double t = static_cast<double>(i - p) / static_cast<double>(q2 - p);
         const double hp = hh[p * n + j], hq = hh[q2 * n + j];
         const double d = std::fabs(hh[c] - (hp + t * (hq - hp)));
-        if (d > tol && d > 3.0 * std::fabs(hq - hp)) drop(c);
+        if (d > tol && d > kGuard * std::fabs(hq - hp)) drop(c);
       }
     }
     // One-sided: row r against the line through its neighbour `near` and the next one `far`. A
     // lone false point of height e is e off that line, as it is off its neighbours' mean above;
-    // the guard, 3 times the neighbours' difference over two rows there, is 6 times it over one.
+    // the guard on the neighbours' difference over two rows there is twice it over one here.
     auto ends = [&](std::size_t r, std::size_t near, std::size_t far) {
       for (std::size_t j = 0; j < n; ++j) {
         const std::size_t c = r * n + j, c1 = near * n + j, c2 = far * n + j;
         if (vv[c] == 0 || vv[c1] == 0 || vv[c2] == 0) continue;
         const double d = std::fabs(hh[c] - (2.0 * hh[c1] - hh[c2]));
-        if (d > tol && d > 6.0 * std::fabs(hh[c1] - hh[c2])) drop(c);
+        if (d > tol && d > 2.0 * kGuard * std::fabs(hh[c1] - hh[c2])) drop(c);
       }
     };
     ends(0, 1, 2);

@@ -693,6 +693,38 @@ TEST_CASE("a false point next to a lost sample, or in the first frame, is left o
   CHECK(p[0].iunits[3] == Approx(p[0].iunits[4]).margin(0.2));
 }
 
+TEST_CASE("a false point beside a step of the stripe is left out", "[flatness]") {
+  // As under a weak laser line in the live demo: fibres 2..5 of 8 are 6 mm too high in frame 40,
+  // and the stripe is taken 2.5 mm too low from frame 41 to 47 (picked at a secondary peak). The
+  // false point is 7.25 mm off its neighbours' mean, which differ by 2.5 mm: more than 1.5 times
+  // that (left out), less than 3 times (the guard before, which kept it).
+  Line line;
+  line.params.fibre_count = 8;
+  line.params.reference = ReferenceFibre::kMean;
+  line.fps = 50.0;
+  line.length_m = 2.01;
+  auto stepped = [](int j, double s) {
+    const long i = std::lround(s * 50.0);
+    return 12.0 + (j >= 2 && j <= 5 && i >= 41 && i <= 47 ? -2.5 : 0.0);
+  };
+  line.height = stepped;
+  const auto step_only = line.run();
+  line.height = [&](int j, double s) {
+    const long i = std::lround(s * 50.0);
+    return stepped(j, s) + (j >= 2 && j <= 5 && i == 40 ? 6.0 : 0.0);
+  };
+  const auto p = line.run();
+  REQUIRE(step_only.size() == 1);
+  REQUIRE(p.size() == 1);
+  CHECK(step_only[0].quality.points_despiked == 0);
+  CHECK(p[0].quality.points_despiked == 4);
+  // Left out, the spike adds nothing beyond the bridge over its frame (the step is there either
+  // way: 2 x 2.5^2 / (2 x 20 mm) over 2 m, about 16 I-units); kept, its two chords would add
+  // (6^2 + 8.5^2) / (2 x 20 mm) over 2 m, about 130 I-units more.
+  for (std::size_t j = 2; j <= 5; ++j) CHECK(p[0].iunits[j] == Approx(step_only[0].iunits[j]).margin(5.0));
+  CHECK(p[0].iunits[2] < 40.0);
+}
+
 TEST_CASE("a false point in the frames around an interval's start or end is left out of both intervals",
           "[flatness]") {
   // At 0.97 m/s and 50 frames/s the frames are 19.4 mm apart: frame 103 (1.998 m) is the last

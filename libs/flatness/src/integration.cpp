@@ -600,13 +600,15 @@ template <bool kWide>
     }
     // One-sided: row r against the line through its neighbour `near` and the next one `far`. A
     // lone false point of height e is e off that line, as it is off its neighbours' mean above;
-    // the guard on the neighbours' difference over two rows there is twice it over one here.
+    // a wave is its whole second difference off it, twice what it is off the mean, so the
+    // threshold is twice `tol` (a 500 I-unit wave of 0.7 m at 20 frames per metre: 3.0 mm), and
+    // the guard on the neighbours' difference over two rows above is twice it over one here.
     auto ends = [&](std::size_t r, std::size_t near, std::size_t far) {
       for (std::size_t j = 0; j < n; ++j) {
         const std::size_t c = r * n + j, c1 = near * n + j, c2 = far * n + j;
         if (vv[c] == 0 || vv[c1] == 0 || vv[c2] == 0) continue;
         const double d = std::fabs(hh[c] - (2.0 * hh[c1] - hh[c2]));
-        if (d > tol && d > 2.0 * kGuard * std::fabs(hh[c1] - hh[c2])) drop(c);
+        if (d > 2.0 * tol && d > 2.0 * kGuard * std::fabs(hh[c1] - hh[c2])) drop(c);
       }
     };
     ends(0, 1, 2);

@@ -693,6 +693,31 @@ TEST_CASE("a false point next to a lost sample, or in the first frame, is left o
   CHECK(p[0].iunits[3] == Approx(p[0].iunits[4]).margin(0.2));
 }
 
+TEST_CASE("short steep waves at 20 frames per metre lose no sample to the false-point check", "[flatness]") {
+  // The window's first and last frames are judged one-sided, against a line, where a wave is its
+  // whole second difference off: the check must still cut none of these (each fibre at another
+  // phase, so that crests fall on every frame position, interval ends included).
+  for (const auto& [iu, lambda] : {std::pair{300.0, 0.5}, std::pair{500.0, 0.7}, std::pair{200.0, 0.4}}) {
+    Line line;
+    line.params.fibre_count = 16;
+    line.params.reference = ReferenceFibre::kMean;
+    line.fps = 20.0;
+    line.length_m = 10.05;
+    const double pp = 2.0 * lambda / kPi * std::sqrt(iu * 1e-5) * 1e3;
+    line.height = [&](int j, double s) { return 10.0 + 0.5 * pp * std::sin(2.0 * kPi * s / lambda + 0.39 * j); };
+    const auto with = line.run();
+    line.params.trace_despike_mm = 0.0;
+    const auto without = line.run();
+    INFO(iu << " I-units at " << lambda << " m");
+    REQUIRE(with.size() == without.size());
+    REQUIRE(with.size() >= 4);
+    for (std::size_t k = 0; k < with.size(); ++k) {
+      CHECK(with[k].quality.points_despiked == 0);
+      CHECK(with[k].iunits == without[k].iunits);
+    }
+  }
+}
+
 TEST_CASE("a false point beside a step of the stripe is left out", "[flatness]") {
   // As under a weak laser line in the live demo: fibres 2..5 of 8 are 6 mm too high in frame 40,
   // and the stripe is taken 2.5 mm too low from frame 41 to 47 (picked at a secondary peak). The

@@ -92,8 +92,8 @@ struct IntegrationParams {
   /// A fibre sample farther than this (mm) from the mean of its neighbours in time -- and more
   /// than 1.5 times their difference, so that no wave is cut -- is a false stripe point: left out
   /// of the interval and bridged (counted in quality.points_despiked). In the first and last
-  /// frame of a window (one neighbour in it), from the line through the next two frames inward,
-  /// and more than 3 times their difference. 0: off. >= 0.
+  /// frame of a window (one neighbour in it): twice this from the line through the next two
+  /// frames inward, and more than 3 times their difference. 0: off. >= 0.
   double trace_despike_mm = 3.0;
   /// Removal of the rigid vertical motion of the whole strip (flutter, bounce), which eq. (9)
   /// would otherwise fold into every fibre's length through its cross term with the waves (see

@@ -20,6 +20,7 @@ bool EdgeTrackerParams::validate(std::string* error) const {
   if (width_frames < 1) return fail("width_frames: expected an integer >= 1");
   if (!(width_quantile >= 0.5 && width_quantile <= 1.0))
     return fail("width_quantile: expected a number in [0.5, 1]");
+  if (settle_frames < 1) return fail("settle_frames: expected an integer >= 1");
   return true;
 }
 
@@ -32,6 +33,7 @@ void EdgeTracker::reset() {
   widths_.clear();
   outliers_ = 0;
   growing_ = 0;
+  steady_ = 0;
 }
 
 const TrackedEdges& EdgeTracker::update(double left, double right, bool valid) {
@@ -47,9 +49,10 @@ const TrackedEdges& EdgeTracker::update(double left, double right, bool valid) {
   // wider than it by more than the tolerance, two in a row, are the strip still appearing, and the
   // track starts again from the second. (One stray point beyond an edge is one frame.)
   const double tol = params_.width_tolerance;
+  // Once the head has settled (settle_frames frames in a row as wide as the track), never.
   const bool growing = state_.valid && static_cast<int>(widths_.size()) < params_.width_frames &&
-                       width > tracked_width_ + tol && left <= state_.left + tol &&
-                       right >= state_.right - tol;
+                       steady_ < params_.settle_frames && width > tracked_width_ + tol &&
+                       left <= state_.left + tol && right >= state_.right - tol;
   growing_ = growing ? growing_ + 1 : 0;
   if (growing_ >= 2) {
     state_.valid = false;
@@ -70,11 +73,13 @@ const TrackedEdges& EdgeTracker::update(double left, double right, bool valid) {
     tracked_width_ = width;
     start_centre_ = 0.5 * (left + right);
     outliers_ = 0;
+    steady_ = 0;
     state_.edges_used = 2;
   } else {
     tracked_width_ += params_.smoothing * (quantile_width - tracked_width_);
     // Both edges when the frame is as wide as the track; else the edge nearer its track.
     const bool both = std::abs(width - tracked_width_) <= params_.width_tolerance;
+    if (steady_ < params_.settle_frames) steady_ = both ? steady_ + 1 : 0;
     const double dl = left - state_.left;
     const double dr = right - state_.right;
     const bool use_left = std::abs(dl) <= std::abs(dr);

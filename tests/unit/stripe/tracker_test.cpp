@@ -128,3 +128,29 @@ TEST_CASE("one stray point beyond an edge of a young track does not restart it",
   CHECK(next.width == Approx(1500.0).margin(0.5));
   CHECK(next.lateral_shift == 0.0);
 }
+
+TEST_CASE("a settled young track is not restarted by a spot beyond an edge for a few frames", "[stripe][tracker]") {
+  // As in a demo run: the strip's 1500 mm steady for 34 frames (younger than width_frames), then
+  // a spot on the roll path 344 mm beyond its left edge taken for product in three frames.
+  EdgeTracker t(EdgeTrackerParams{0.5, 40.0, 3, 10, 10.0});
+  for (int k = 0; k < 34; ++k) t.update(-730.0, 770.0, true);
+  for (int k = 0; k < 3; ++k) {
+    const TrackedEdges& e = t.update(-1074.0, 770.0, true);
+    CHECK(e.edges_used == 1);
+    CHECK(e.right == Approx(770.0).margin(0.5));
+    CHECK(e.width == Approx(1500.0).margin(0.5));
+  }
+  const TrackedEdges& after = t.update(-730.0, 770.0, true);
+  CHECK(after.edges_used == 2);
+  CHECK(after.left == Approx(-730.0).margin(0.5));
+  CHECK(after.lateral_shift == Approx(0.0).margin(0.5));
+  // With settle_frames beyond the 34 steady frames the same frames restart the track (the
+  // behaviour before settle_frames): the test above depends on it.
+  EdgeTrackerParams young{0.5, 40.0, 3, 10, 10.0};
+  young.settle_frames = 40;
+  EdgeTracker u(young);
+  for (int k = 0; k < 34; ++k) u.update(-730.0, 770.0, true);
+  u.update(-1074.0, 770.0, true);
+  const TrackedEdges& restarted = u.update(-1074.0, 770.0, true);
+  CHECK(restarted.width == Approx(1844.0).margin(0.5));
+}

@@ -33,6 +33,12 @@ struct EdgeTrackerParams {
   double width_tolerance = 10.0;
   int width_frames = 41;
   double width_quantile = 0.7;  ///< in [0.5, 1]
+  /// A head has appeared once this many frames in a row were as wide as the track (within
+  /// `width_tolerance`): from then on a wider frame is false points beyond an edge (a spot on the
+  /// roll path taken for product), never the strip still appearing, however young the track.
+  /// (A strip's head seen growing is never that steady: a demo run restarted a 34-frame track at
+  /// 1842 mm from three frames with a spot 344 mm beyond the left edge.) >= 1.
+  int settle_frames = 10;
   /// Checks the fields; names the first bad one in `error`.
   [[nodiscard]] bool validate(std::string* error = nullptr) const;
 };
@@ -77,6 +83,7 @@ class EdgeTracker {
   std::vector<double> sorted_;      // scratch for the quantile
   int outliers_ = 0;
   int growing_ = 0;                 // consecutive young-track frames wider than it (see update)
+  int steady_ = 0;                  // consecutive frames as wide as the track, up to settle_frames
 };
 
 }  // namespace flatsight::stripe

@@ -228,7 +228,7 @@ TEST_CASE("with --wait-for-readers the camera starts once frames and speed have 
   // Nobody reads yet: it waits (at 25 Hz, 2 s would be 50 frames lost without the option).
   std::this_thread::sleep_for(std::chrono::seconds(2));
   REQUIRE(acq.running());
-  CHECK(acq.err().find("waiting up to 60.0 s for 1 reader(s) each of flatsight/frames") != std::string::npos);
+  CHECK(acq.err().find("waiting up to 60.0 s for 1 reader(s) of flatsight/frames and 1 of flatsight/speed") != std::string::npos);
   auto p = participant();
   fsdds::Reader<fsdds::FrameTypeSupport> frames(*p, fsdds::kFramesTopic, 16);
   fsdds::Reader<idl::HealthPubSubType> health(*p, fsdds::kHealthTopic, 64);
@@ -239,11 +239,13 @@ TEST_CASE("with --wait-for-readers the camera starts once frames and speed have 
   const auto got = collect_frames(frames, 10, 20);
   INFO("acquisition stderr: " << acq.err());
   REQUIRE(got.size() == 10);
-  CHECK(got.front().seq == 0);
+  // The first frames (the writer matches our reader a few ms before our reader matches it back,
+  // and frames are best effort): without the wait, the 3 s above at 25 Hz would be 75 lost.
+  CHECK(got.front().seq <= 5);
   check_rising(got);
   auto s = speed.pop_for(std::chrono::seconds(5));
   REQUIRE(s);
-  CHECK(s->sample.seq() == 0);
+  CHECK(s->sample.seq() <= 5);
   // Health names the matched readers (this process's).
   auto report = health_where(health, 5, [](const idl::Health& h) { return counter(h, "frames_readers") >= 0; });
   REQUIRE(report);

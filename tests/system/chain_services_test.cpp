@@ -7,7 +7,9 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <thread>
+#include <vector>
 
 #include <flatsight/idl/FlatnessProfilePubSubTypes.h>
 #include <flatsight/idl/HealthPubSubTypes.h>
@@ -16,7 +18,6 @@
 #include <flatsight/idl/StripProfilePubSubTypes.h>
 
 #include "flatsight/dds/endpoints.hpp"
-#include "flatsight/dds/frame_type.hpp"
 #include "flatsight/dds/json.hpp"
 #include "process.hpp"
 
@@ -34,16 +35,14 @@ std::string read_all(const std::string& path) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
-/// A counter of the latest report of `service`, -1 while it has none.
-std::int64_t health_counter(fs::dds::Reader<fs::idl::HealthPubSubType>& health, const std::string& service,
-                            const std::string& name, std::int64_t& last) {
+/// The latest value of every health counter seen so far, by "service/counter".
+void read_health(fs::dds::Reader<fs::idl::HealthPubSubType>& health, std::map<std::string, std::int64_t>& latest) {
   while (auto h = health.pop_for(std::chrono::milliseconds(0))) {
-    if (h->sample.service().to_string() != service) continue;
     for (std::size_t i = 0; i < h->sample.counter_names().size(); ++i) {
-      if (h->sample.counter_names()[i].to_string() == name) last = static_cast<std::int64_t>(h->sample.counter_values()[i]);
+      latest[h->sample.service().to_string() + "/" + h->sample.counter_names()[i].to_string()] =
+          static_cast<std::int64_t>(h->sample.counter_values()[i]);
     }
   }
-  return last;
 }
 }  // namespace
 
@@ -78,36 +77,37 @@ TEST_CASE("acquisition, extraction and integration over DDS produce the flatness
   REQUIRE(participant);
   fs::dds::Reader<fs::idl::FlatnessProfilePubSubType> profiles(*participant, fs::dds::kFlatnessProfilesTopic, 256);
   fs::dds::Reader<fs::idl::StripEventPubSubType> events(*participant, fs::dds::kStripEventsTopic, 16);
-  // The recording, as `flatsight echo` writes it: strip profiles and speed, every one from the
-  // first (the acquisition waits for two readers of frames and speed: the chain's and ours).
+  // The recording: strip profiles and speed, every one from the first (the acquisition waits for
+  // two readers of speed: the integration and us), kept and written as `flatsight echo` writes
+  // them once the run is over.
   fs::dds::Reader<fs::idl::StripProfilePubSubType> strip_profiles(*participant, fs::dds::kStripProfilesTopic, 8192);
   fs::dds::Reader<fs::idl::SpeedSamplePubSubType> speed(*participant, fs::dds::kSpeedTopic, 8192);
-  fs::dds::Reader<fs::dds::FrameTypeSupport> frames(*participant, fs::dds::kFramesTopic, 2);
   fs::dds::Reader<fs::idl::HealthPubSubType> health(*participant, fs::dds::kHealthTopic, 256);
-  std::ofstream strip_profiles_jsonl(dir + "/strip_profiles.jsonl"), speed_jsonl(dir + "/speed.jsonl");
+  std::vector<fs::idl::StripProfile> recorded_profiles;
+  std::vector<fs::idl::SpeedSample> recorded_speed;
   auto record = [&] {
-    while (auto s = strip_profiles.pop_for(std::chrono::milliseconds(0))) {
-      strip_profiles_jsonl << fs::dds::to_json(s->sample).dump() << "\n";
-    }
-    while (auto s = speed.pop_for(std::chrono::milliseconds(0))) speed_jsonl << fs::dds::to_json(s->sample).dump() << "\n";
-    while (frames.pop_for(std::chrono::milliseconds(0))) {
-    }
+    while (auto s = strip_profiles.pop_for(std::chrono::milliseconds(0))) recorded_profiles.push_back(s->sample);
+    while (auto s = speed.pop_for(std::chrono::milliseconds(0))) recorded_speed.push_back(s->sample);
   };
 
   Process integration({fs::testing::bin("flatsight-integration"), "--config", dir + "/integration.yaml"}, env);
   Process extraction({fs::testing::bin("flatsight-extraction"), "--config", dir + "/extraction.yaml"}, env);
   REQUIRE(profiles.wait_for_writers(1, std::chrono::seconds(30)));
   REQUIRE(strip_profiles.wait_for_writers(1, std::chrono::seconds(30)));
-  // Extraction's strip profiles reach integration (and us) before the camera starts.
-  std::int64_t linked = -1;
+  // Extraction's strip profiles reach integration (and us) before the camera starts: both sides
+  // of the link matched.
+  std::map<std::string, std::int64_t> counters;
+  auto value = [&](const std::string& key) { return counters.count(key) != 0 ? counters[key] : -1; };
   const auto link_until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (health_counter(health, "extraction", "strip_profiles_readers", linked) < 2 &&
-         std::chrono::steady_clock::now() < link_until) {
+  do {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  REQUIRE(linked >= 2);
+    read_health(health, counters);
+  } while ((value("extraction/strip_profiles_readers") < 2 || value("integration/strip_profiles_writers") < 1) &&
+           std::chrono::steady_clock::now() < link_until);
+  REQUIRE(value("extraction/strip_profiles_readers") >= 2);
+  REQUIRE(value("integration/strip_profiles_writers") >= 1);
   Process acquisition({fs::testing::bin("flatsight-acquisition"), "--config", dir + "/acquisition.yaml",
-                       "--wait-for-readers", "30", "--readers", "2"},
+                       "--wait-for-readers", "30", "--speed-readers", "2"},
                       env);
 
   int received = 0, usable = 0;
@@ -167,8 +167,11 @@ TEST_CASE("acquisition, extraction and integration over DDS produce the flatness
   record();
   CHECK(strip_profiles.dropped() == 0);
   CHECK(speed.dropped() == 0);
-  strip_profiles_jsonl.close();
-  speed_jsonl.close();
+  {
+    std::ofstream strip_profiles_jsonl(dir + "/strip_profiles.jsonl"), speed_jsonl(dir + "/speed.jsonl");
+    for (const auto& s : recorded_profiles) strip_profiles_jsonl << fs::dds::to_json(s).dump() << "\n";
+    for (const auto& s : recorded_speed) speed_jsonl << fs::dds::to_json(s).dump() << "\n";
+  }
   Process replay({fs::testing::bin("flatsight"), "integrate", "--strip-profiles", dir + "/strip_profiles.jsonl",
                   "--speed", dir + "/speed.jsonl", "--config", dir + "/integration.yaml", "--out", dir + "/replay",
                   "--quiet"});

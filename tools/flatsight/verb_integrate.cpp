@@ -107,6 +107,31 @@ bool next_object(std::istream& in, const std::string& file, std::size_t& number,
   return false;
 }
 
+/// Gaps in a recording's sequence numbers: samples lost upstream (frames the extraction never got:
+/// live saw the same gap) or by the recording (its reader joined late or fell behind: the replay
+/// cannot give the live run's profiles there). Reported, not fatal.
+struct SeqGaps {
+  bool have = false;
+  std::uint64_t last = 0, missing = 0;
+  std::size_t count = 0, first_line = 0;
+  void add(std::uint64_t seq, std::size_t line) {
+    if (have && seq != last + 1) {
+      if (count++ == 0) first_line = line;
+      if (seq > last) missing += seq - last - 1;
+    }
+    have = true;
+    last = seq;
+  }
+  void report(const std::string& file, const char* field) const {
+    if (count == 0) return;
+    std::fprintf(stderr,
+                 "flatsight integrate: WARNING: %s: %zu gap(s) in %s (first at line %zu, %llu missing): samples "
+                 "lost before the recording saw them, or by it (then the profiles there may differ from the "
+                 "live run's)\n",
+                 file.c_str(), count, field, first_line, static_cast<unsigned long long>(missing));
+  }
+};
+
 struct SpeedReading {
   std::int64_t stamp_ns;
   double speed_mps;
@@ -119,10 +144,13 @@ std::vector<SpeedReading> read_speed(const std::string& file) {
   std::vector<SpeedReading> out;
   std::size_t number = 0;
   json object;
+  SeqGaps gaps;
   while (next_object(in, file, number, object)) {
     const Line line(file, number, object);
+    gaps.add(line.integer<std::uint64_t>("seq"), number);
     out.push_back({line.integer<std::int64_t>("stamp_ns"), line.number("speed_mps"), line.boolean("valid")});
   }
+  gaps.report(file, "seq");
   return out;
 }
 
@@ -202,8 +230,10 @@ int run(const Options& o) {
     }
   };
   json object;
+  SeqGaps gaps;
   while (next_object(in, o.strip_profiles, line_number, object)) {
     read_profile(Line(o.strip_profiles, line_number, object), data);
+    gaps.add(data.frame_seq, line_number);
     // Speed up to the frame's time first, as the service takes what has arrived before each
     // frame (the integrator waits for the samples that bracket a frame either way).
     while (next_speed < speed.size() && speed[next_speed].stamp_ns <= data.stamp_ns) {
@@ -222,6 +252,7 @@ int run(const Options& o) {
   }
   integrator.finish(last_stamp);
   drain();
+  gaps.report(o.strip_profiles, "frame_seq");
   std::fprintf(stderr,
                "flatsight integrate: %zu strip profiles, %zu speed samples: %zu flatness profiles in %s; %llu "
                "speed readings invalid, %llu frames rejected, %llu fibre spikes rejected\n",

@@ -93,7 +93,7 @@ int main(int argc, char** argv) {
   int domain = -1;
   std::string profiles;
   double wait_for_readers_s = 0.0;
-  int readers = 1;
+  int frame_readers = 1, speed_readers = 1;
   app.add_option("--config", config_file, "configuration file (e.g. deploy/config/acquisition.yaml)")
       ->required();
   app.add_option("--domain", domain, "DDS domain (default: $FLATSIGHT_DOMAIN, else 0)")
@@ -105,9 +105,12 @@ int main(int argc, char** argv) {
                  "at most SECONDS (then start anyway, with a warning); 0, the default: start at once. With the "
                  "emulator the strip's head then comes after its head gap, not while nobody listens")
       ->check(CLI::Range(0.0, 600.0));
-  app.add_option("--readers", readers,
-                 "with --wait-for-readers: the readers each of flatsight/frames and flatsight/speed must have "
-                 "(default 1; a recorder or an operator's tool that must see the first frame adds one)")
+  app.add_option("--frame-readers", frame_readers,
+                 "with --wait-for-readers: the readers flatsight/frames must have (default 1, the extraction)")
+      ->check(CLI::Range(1, 64));
+  app.add_option("--speed-readers", speed_readers,
+                 "with --wait-for-readers: the readers flatsight/speed must have (default 1, the integration; "
+                 "a recording with flatsight echo that must hold the first sample adds one)")
       ->check(CLI::Range(1, 64));
   try {
     app.parse(argc, argv);
@@ -138,15 +141,17 @@ int main(int argc, char** argv) {
     DdsOutputs outputs(*participant);
     // Before the sources: the emulator's scenario time 0 is when they are made.
     if (wait_for_readers_s > 0.0) {
-      std::fprintf(stderr, "flatsight-acquisition: waiting up to %.1f s for %d reader(s) each of flatsight/frames "
-                           "and flatsight/speed\n", wait_for_readers_s, readers);
+      std::fprintf(stderr,
+                   "flatsight-acquisition: waiting up to %.1f s for %d reader(s) of flatsight/frames and %d of "
+                   "flatsight/speed\n",
+                   wait_for_readers_s, frame_readers, speed_readers);
       const auto until = std::chrono::steady_clock::now() +
                          std::chrono::milliseconds(static_cast<std::int64_t>(wait_for_readers_s * 1000.0));
-      while ((outputs.frame_readers() < readers || outputs.speed_readers() < readers) &&
+      while ((outputs.frame_readers() < frame_readers || outputs.speed_readers() < speed_readers) &&
              std::chrono::steady_clock::now() < until) {
         if (signals.wait_for(std::chrono::milliseconds(10))) return 0;
       }
-      if (outputs.frame_readers() < readers || outputs.speed_readers() < readers) {
+      if (outputs.frame_readers() < frame_readers || outputs.speed_readers() < speed_readers) {
         std::fprintf(stderr,
                      "flatsight-acquisition: WARNING: after %.1f s flatsight/frames has %d reader(s) and "
                      "flatsight/speed %d: starting anyway\n",

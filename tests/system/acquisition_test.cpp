@@ -61,6 +61,13 @@ std::string write_file(const std::string& dir, const std::string& name, const st
   return path;
 }
 
+/// The emulator's clean scenario at a fixed 25 Hz, with its speed.
+std::string clean_25hz_config(const std::string& dir) {
+  return write_file(dir, "acquisition.yaml",
+                    "emulator:\n  scenario: " + source_dir() + "/deploy/scenarios/clean.yaml\ncamera:\n"
+                    "  frames_per_m: 0\n  rate_hz: 25\nspeed:\n  source: emulator\n");
+}
+
 /// A scenario that accelerates from 0.25 to 2.5 m/s in 4.5 s (the clean scenario otherwise).
 std::string ramp_scenario(const std::string& dir) {
   return write_file(dir, "ramp.yaml",
@@ -168,10 +175,7 @@ bool gvcp_port_free() {
 TEST_CASE("emulator frames arrive over DDS in another process with rising sequence numbers",
           "[acquisition][system]") {
   const std::string dir = flatsight::testing::temp_dir("acq-emulator");
-  const std::string config = write_file(
-      dir, "acquisition.yaml",
-      "emulator:\n  scenario: " + source_dir() + "/deploy/scenarios/clean.yaml\ncamera:\n  frames_per_m: 0\n"
-      "  rate_hz: 25\nspeed:\n  source: emulator\n");
+  const std::string config = clean_25hz_config(dir);
   auto p = participant();
   fsdds::Reader<fsdds::FrameTypeSupport> frames(*p, fsdds::kFramesTopic, 16);
   fsdds::Reader<idl::SpeedSamplePubSubType> speed(*p, fsdds::kSpeedTopic, 256);
@@ -219,10 +223,7 @@ TEST_CASE("emulator frames arrive over DDS in another process with rising sequen
 TEST_CASE("with --wait-for-readers the camera starts once frames and speed have readers, and they get frame 0",
           "[acquisition][system]") {
   const std::string dir = flatsight::testing::temp_dir("acq-wait");
-  const std::string config = write_file(
-      dir, "acquisition.yaml",
-      "emulator:\n  scenario: " + source_dir() + "/deploy/scenarios/clean.yaml\ncamera:\n  frames_per_m: 0\n"
-      "  rate_hz: 25\nspeed:\n  source: emulator\n");
+  const std::string config = clean_25hz_config(dir);
   Process acq({flatsight::testing::bin("flatsight-acquisition"), "--config", config, "--wait-for-readers", "60"},
               env());
   // Nobody reads yet: it waits (at 25 Hz, 2 s would be 50 frames lost without the option).
@@ -257,10 +258,7 @@ TEST_CASE("with --wait-for-readers the camera starts once frames and speed have 
 TEST_CASE("with --wait-for-readers and no reader the camera starts after the wait, with a warning",
           "[acquisition][system]") {
   const std::string dir = flatsight::testing::temp_dir("acq-wait-timeout");
-  const std::string config = write_file(
-      dir, "acquisition.yaml",
-      "emulator:\n  scenario: " + source_dir() + "/deploy/scenarios/clean.yaml\ncamera:\n  frames_per_m: 0\n"
-      "  rate_hz: 25\nspeed:\n  source: emulator\n");
+  const std::string config = clean_25hz_config(dir);
   Process acq({flatsight::testing::bin("flatsight-acquisition"), "--config", config, "--wait-for-readers", "1"},
               env());
   auto p = participant();

@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <spawn.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -104,7 +105,25 @@ bool Process::running() { return wait(0.0) == -1; }
 std::string Process::out() const { return slurp(out_path_); }
 std::string Process::err() const { return slurp(err_path_); }
 
-int test_domain() { return 100 + static_cast<int>(getpid() % 100); }
+int test_domain() {
+  // One domain per test process, never shared with a test running beside it (ctest -j): the
+  // first of domains 100..229, from 100 + pid % 100 on, whose lock file this process can lock.
+  // The lock is held until the process exits. (pid % 100 alone collided: two system tests started
+  // a deterministic number of processes apart got the same domain and read each other's frames.)
+  static const int domain = [] {
+    const int start = static_cast<int>(getpid() % 100);
+    for (int k = 0; k < 130; ++k) {
+      const int d = 100 + (start + k) % 130;
+      const std::string path = "/tmp/flatsight-test-domain-" + std::to_string(d) + ".lock";
+      const int fd = ::open(path.c_str(), O_CREAT | O_RDWR | O_CLOEXEC, 0666);
+      if (fd < 0) continue;
+      if (::flock(fd, LOCK_EX | LOCK_NB) == 0) return d;  // fd left open: the lock lives with us
+      ::close(fd);
+    }
+    return 100 + start;
+  }();
+  return domain;
+}
 
 std::string bin(const std::string& name) {
   const char* dir = std::getenv("FLATSIGHT_BIN_DIR");

@@ -22,6 +22,7 @@ target_link_libraries(flatsight PRIVATE
   flatsight::sim
   flatsight::pipeline_sim
   flatsight::pipeline
+  flatsight_integration_shell
   opencv_imgcodecs)
 flatsight_set_warnings(flatsight)
 

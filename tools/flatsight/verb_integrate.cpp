@@ -1,18 +1,18 @@
 // flatsight integrate: the integration service's processing, off line, on strip profiles and
 // speed recorded with `flatsight echo` (one JSON object per line): the same configuration, the
 // same library code (libs/pipeline StripIntegrator) and the same strip files as the live service.
-#include <cmath>
 #include <cstdio>
 #include <fstream>
-#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "flatsight/dds/json.hpp"
 #include "flatsight/pipeline/integration_settings.hpp"
 #include "flatsight/pipeline/strip_integrator.hpp"
+#include "mapping.hpp"
 #include "verbs.hpp"
 
 namespace flatsight::tools {
@@ -20,75 +20,6 @@ namespace flatsight::tools {
 namespace {
 
 using nlohmann::json;
-
-/// A field of one JSON line, with the file, line and field named in every error.
-class Line {
- public:
-  Line(const std::string& file, std::size_t number, const json& object)
-      : file_(file), number_(number), object_(object) {}
-
-  const json& field(const char* key) const {
-    const auto it = object_.find(key);
-    if (it == object_.end()) fail(key, "present");
-    return *it;
-  }
-  /// A number; null (how echo writes a value that is not a number) is NaN.
-  double number(const char* key) const {
-    const json& v = field(key);
-    if (v.is_null()) return std::numeric_limits<double>::quiet_NaN();
-    if (!v.is_number()) fail(key, "a number");
-    return v.get<double>();
-  }
-  template <typename T>
-  T integer(const char* key) const {
-    const json& v = field(key);
-    if (!v.is_number_integer()) fail(key, "an integer");
-    return v.get<T>();
-  }
-  bool boolean(const char* key) const {
-    const json& v = field(key);
-    if (!v.is_boolean()) fail(key, "true or false");
-    return v.get<bool>();
-  }
-  std::vector<float> floats(const char* key) const {
-    const json& v = field(key);
-    if (!v.is_array()) fail(key, "an array of numbers");
-    std::vector<float> out;
-    out.reserve(v.size());
-    for (const auto& x : v) {
-      if (x.is_null()) {
-        out.push_back(std::numeric_limits<float>::quiet_NaN());
-      } else if (x.is_number()) {
-        out.push_back(static_cast<float>(x.get<double>()));
-      } else {
-        fail(key, "an array of numbers");
-      }
-    }
-    return out;
-  }
-  std::vector<std::uint8_t> bytes(const char* key) const {
-    const json& v = field(key);
-    if (!v.is_array()) fail(key, "an array of integers 0-255");
-    std::vector<std::uint8_t> out;
-    out.reserve(v.size());
-    for (const auto& x : v) {
-      if (!x.is_number_integer() || x.get<std::int64_t>() < 0 || x.get<std::int64_t>() > 255) {
-        fail(key, "an array of integers 0-255");
-      }
-      out.push_back(static_cast<std::uint8_t>(x.get<int>()));
-    }
-    return out;
-  }
-
-  [[noreturn]] void fail(const char* key, const char* expected) const {
-    throw std::runtime_error(file_ + ":" + std::to_string(number_) + ": field '" + key + "': expected " + expected);
-  }
-
- private:
-  const std::string& file_;
-  std::size_t number_;
-  const json& object_;
-};
 
 /// Reads the next JSON object of `in`; false at the end. Blank lines are skipped.
 bool next_object(std::istream& in, const std::string& file, std::size_t& number, json& out) {
@@ -145,33 +76,15 @@ std::vector<SpeedReading> read_speed(const std::string& file) {
   std::size_t number = 0;
   json object;
   SeqGaps gaps;
+  idl::SpeedSample sample;
+  std::string error;
   while (next_object(in, file, number, object)) {
-    const Line line(file, number, object);
-    gaps.add(line.integer<std::uint64_t>("seq"), number);
-    out.push_back({line.integer<std::int64_t>("stamp_ns"), line.number("speed_mps"), line.boolean("valid")});
+    if (!dds::from_json(object, sample, &error)) throw std::runtime_error(file + ":" + std::to_string(number) + ": " + error);
+    gaps.add(sample.seq(), number);
+    out.push_back({sample.stamp_ns(), sample.speed_mps(), sample.valid()});
   }
   gaps.report(file, "seq");
   return out;
-}
-
-void read_profile(const Line& line, pipeline::StripProfileData& d) {
-  d.frame_seq = line.integer<std::uint64_t>("frame_seq");
-  d.stamp_ns = line.integer<std::int64_t>("stamp_ns");
-  d.x_mm = line.floats("x_mm");
-  d.z_mm = line.floats("z_mm");
-  d.valid = line.bytes("valid");
-  if (d.x_mm.size() != d.valid.size() || d.z_mm.size() != d.valid.size()) {
-    line.fail("valid", "as many entries as x_mm and z_mm");
-  }
-  d.strip_present = line.boolean("strip_present");
-  d.left_edge_mm = static_cast<float>(line.number("left_edge_mm"));
-  d.right_edge_mm = static_cast<float>(line.number("right_edge_mm"));
-  d.quality = static_cast<float>(line.number("quality"));
-  d.columns_found = line.integer<std::uint32_t>("columns_found");
-  d.gaps_filled = line.integer<std::uint32_t>("gaps_filled");
-  d.splines_removed = line.integer<std::uint32_t>("splines_removed");
-  d.residual_px = static_cast<float>(line.number("residual_px"));
-  d.processing_us = static_cast<float>(line.number("processing_us"));
 }
 
 struct Options {
@@ -231,8 +144,13 @@ int run(const Options& o) {
   };
   json object;
   SeqGaps gaps;
+  idl::StripProfile sample;
   while (next_object(in, o.strip_profiles, line_number, object)) {
-    read_profile(Line(o.strip_profiles, line_number, object), data);
+    // The service's conversion from the topic type: the replay takes the live path.
+    if (!dds::from_json(object, sample, &error)) {
+      throw std::runtime_error(o.strip_profiles + ":" + std::to_string(line_number) + ": " + error);
+    }
+    integration::from_idl(sample, data);
     gaps.add(data.frame_seq, line_number);
     // Speed up to the frame's time first, as the service takes what has arrived before each
     // frame (the integrator waits for the samples that bracket a frame either way).

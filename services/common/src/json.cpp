@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
 
 namespace flatsight::dds {
 
@@ -50,7 +53,122 @@ const char* name_of(idl::RecorderState s) {
   return "?";
 }
 
+/// The fields of one JSON object, read with their types checked; a bad field throws Bad.
+struct Bad : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+class Fields {
+ public:
+  explicit Fields(const json& object) : object_(object) {
+    if (!object.is_object()) throw Bad("not a JSON object");
+  }
+  const json& field(const char* key) const {
+    const auto it = object_.find(key);
+    if (it == object_.end()) throw Bad(std::string("field '") + key + "': missing");
+    return *it;
+  }
+  double number(const char* key) const {
+    const json& v = field(key);
+    if (v.is_null()) return std::numeric_limits<double>::quiet_NaN();
+    if (!v.is_number()) fail(key, "a number");
+    return v.get<double>();
+  }
+  float single(const char* key) const { return static_cast<float>(number(key)); }
+  template <typename T>
+  T integer(const char* key) const {
+    const json& v = field(key);
+    if (!v.is_number_integer()) fail(key, "an integer");
+    return v.get<T>();
+  }
+  bool boolean(const char* key) const {
+    const json& v = field(key);
+    if (!v.is_boolean()) fail(key, "true or false");
+    return v.get<bool>();
+  }
+  std::string text(const char* key) const {
+    const json& v = field(key);
+    if (!v.is_string()) fail(key, "a string");
+    return v.get<std::string>();
+  }
+  std::vector<float> floats(const char* key, std::size_t max) const {
+    const json& v = field(key);
+    const char* expected = "an array of at most 2048 numbers";
+    if (!v.is_array() || v.size() > max) fail(key, expected);
+    std::vector<float> out;
+    out.reserve(v.size());
+    for (const auto& x : v) {
+      if (!x.is_null() && !x.is_number()) fail(key, expected);
+      out.push_back(x.is_null() ? std::numeric_limits<float>::quiet_NaN() : static_cast<float>(x.get<double>()));
+    }
+    return out;
+  }
+  std::vector<std::uint8_t> bytes(const char* key, std::size_t max) const {
+    const json& v = field(key);
+    const char* expected = "an array of at most 2048 integers 0-255";
+    if (!v.is_array() || v.size() > max) fail(key, expected);
+    std::vector<std::uint8_t> out;
+    out.reserve(v.size());
+    for (const auto& x : v) {
+      if (!x.is_number_integer() || x.get<std::int64_t>() < 0 || x.get<std::int64_t>() > 255) fail(key, expected);
+      out.push_back(static_cast<std::uint8_t>(x.get<int>()));
+    }
+    return out;
+  }
+  [[noreturn]] static void fail(const char* key, const char* expected) {
+    throw Bad(std::string("field '") + key + "': expected " + expected);
+  }
+
+ private:
+  const json& object_;
+};
+
+template <typename F>
+bool read_fields(const json& in, std::string* error, F&& read) {
+  try {
+    read(Fields(in));
+    return true;
+  } catch (const Bad& e) {
+    if (error != nullptr) *error = e.what();
+  } catch (const json::exception& e) {  // a number out of its type's range
+    if (error != nullptr) *error = e.what();
+  }
+  return false;
+}
+
 }  // namespace
+
+bool from_json(const json& in, idl::SpeedSample& s, std::string* error) {
+  return read_fields(in, error, [&](const Fields& f) {
+    s.seq(f.integer<std::uint64_t>("seq"));
+    s.stamp_ns(f.integer<std::int64_t>("stamp_ns"));
+    s.speed_mps(f.number("speed_mps"));
+    s.valid(f.boolean("valid"));
+    s.source(eprosima::fastrtps::fixed_string<64>(f.text("source")));
+  });
+}
+
+bool from_json(const json& in, idl::StripProfile& p, std::string* error) {
+  return read_fields(in, error, [&](const Fields& f) {
+    p.frame_seq(f.integer<std::uint64_t>("frame_seq"));
+    p.stamp_ns(f.integer<std::int64_t>("stamp_ns"));
+    p.x_mm(f.floats("x_mm", idl::PROFILE_MAX_POINTS));
+    p.z_mm(f.floats("z_mm", idl::PROFILE_MAX_POINTS));
+    p.valid(f.bytes("valid", idl::PROFILE_MAX_POINTS));
+    if (p.x_mm().size() != p.valid().size() || p.z_mm().size() != p.valid().size()) {
+      Fields::fail("valid", "as many entries as x_mm and z_mm");
+    }
+    p.strip_present(f.boolean("strip_present"));
+    p.left_edge_mm(f.single("left_edge_mm"));
+    p.right_edge_mm(f.single("right_edge_mm"));
+    p.quality(f.single("quality"));
+    p.columns_found(f.integer<std::uint32_t>("columns_found"));
+    p.gaps_filled(f.integer<std::uint32_t>("gaps_filled"));
+    p.splines_removed(f.integer<std::uint32_t>("splines_removed"));
+    p.residual_px(f.single("residual_px"));
+    p.processing_us(f.single("processing_us"));
+  });
+}
 
 const char* name_of(idl::HealthState s) {
   switch (s) {

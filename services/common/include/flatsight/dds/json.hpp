@@ -23,6 +23,12 @@ nlohmann::json to_json(const idl::RecorderCommand& command);
 nlohmann::json to_json(const idl::RecorderStatus& status);
 nlohmann::json to_json(const idl::Health& health);
 
+/// Reads back what `to_json` wrote (null, how it writes a value that is not a number, is NaN), for
+/// replaying recordings made with `flatsight echo`. False with the reason in `error`, naming the
+/// field: "field 'x_mm': expected an array of at most 2048 numbers".
+bool from_json(const nlohmann::json& in, idl::SpeedSample& out, std::string* error);
+bool from_json(const nlohmann::json& in, idl::StripProfile& out, std::string* error);
+
 /// Names of the enumerators, as written in the IDL.
 const char* name_of(idl::HealthState state);
 const char* name_of(idl::DefectClass defect);

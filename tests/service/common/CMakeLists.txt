@@ -1,0 +1,2 @@
+flatsight_add_test(NAME service_common_json SOURCES json_test.cpp
+  LIBS flatsight::dds LABELS service)

@@ -6,5 +6,6 @@ flatsight_idl_generate(TARGET flatsight_idl FILES
   FlatnessProfile.idl
   StripEvent.idl
   Recorder.idl
+  StripData.idl
   Health.idl)
 add_library(flatsight::idl ALIAS flatsight_idl)

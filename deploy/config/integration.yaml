@@ -9,6 +9,7 @@ head_frames: 3             # frames with the strip, of settled width, that make 
 head_width_tolerance_mm: 10 # their widths agree within this (mm)
 tail_frames: 10            # frames without the strip that make a tail
 strip_id_prefix: strip     # strip ids "strip-1", "strip-2", ... unless the PLC names the strip
+zones: 5                   # actuator zones across the strip for zone_iunits (1..64; the PLC's zones)
 despike_mm: 3.0            # a fibre this far (mm) from the median of its 9 neighbours is a false point; 0: off
 # calibration: /etc/flatsight/calibration.yaml   # the extraction's: the laser plane's angle (or --calibration)
 # out_dir: /var/lib/flatsight/strips   # each strip's profiles.csv and map.png (the demo sets --out)

@@ -11,7 +11,7 @@ FLATSIGHT_PACKAGES=(
   libopencv-dev libeigen3-dev libmodbus-dev zlib1g-dev catch2
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libbenchmark-dev
   libaravis-dev libusb-1.0-0-dev aravis-tools
-  python3 python3-pymodbus mbpoll
+  python3 python3-pymodbus python3-serial-asyncio python3-serial mbpoll socat
 )
 
 log() { printf '[flatsight] %s\n' "$*" >&2; }
@@ -38,10 +38,12 @@ install_missing_packages() {
 configure_and_build() {
   local werror=${1:-OFF}
   log "configuring in $FLATSIGHT_BUILD"
+  # The log goes into the build directory: nothing is left in the checkout.
+  mkdir -p "$FLATSIGHT_BUILD"
   cmake -S "$FLATSIGHT_ROOT" -B "$FLATSIGHT_BUILD" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DFLATSIGHT_WERROR="$werror" >"$FLATSIGHT_BUILD.configure.log" 2>&1 || {
-    cat "$FLATSIGHT_BUILD.configure.log" >&2
-    log "configure failed (log above: $FLATSIGHT_BUILD.configure.log)"
+    -DFLATSIGHT_WERROR="$werror" >"$FLATSIGHT_BUILD/configure.log" 2>&1 || {
+    cat "$FLATSIGHT_BUILD/configure.log" >&2
+    log "configure failed (log above: $FLATSIGHT_BUILD/configure.log)"
     exit 1
   }
   log "building with $(nproc) job(s)"

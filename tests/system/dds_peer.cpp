@@ -2,7 +2,7 @@
 //   dds_peer publish TYPE [--count N]   publishes N deterministic samples of TYPE on its topic
 //   dds_peer expect TYPE [--count N]    exits 0 once N samples equal to the deterministic ones
 //                                       arrived intact, 1 on a mismatch, 3 on timeout
-// TYPE: Frame SpeedSample StripProfile FlatnessProfile StripEvent RecorderCommand RecorderStatus Health
+// TYPE: Frame SpeedSample StripProfile FlatnessProfile StripEvent StripData RecorderCommand RecorderStatus Health
 #include <cstdio>
 #include <cstring>
 #include <string>
@@ -86,6 +86,7 @@ int main(int argc, char** argv) {
   if (type == "SpeedSample") return run<idl::SpeedSamplePubSubType>(*participant, mode, fsdds::kSpeedTopic, count);
   if (type == "StripProfile") return run<idl::StripProfilePubSubType>(*participant, mode, fsdds::kStripProfilesTopic, count);
   if (type == "FlatnessProfile") return run<idl::FlatnessProfilePubSubType>(*participant, mode, fsdds::kFlatnessProfilesTopic, count);
+  if (type == "StripData") return run<idl::StripDataPubSubType>(*participant, mode, fsdds::kStripDataTopic, count);
   if (type == "StripEvent") return run<idl::StripEventPubSubType>(*participant, mode, fsdds::kStripEventsTopic, count);
   if (type == "RecorderCommand") return run<idl::RecorderCommandPubSubType>(*participant, mode, fsdds::kRecorderCommandTopic, count);
   if (type == "RecorderStatus") return run<idl::RecorderStatusPubSubType>(*participant, mode, fsdds::kRecorderStatusTopic, count);

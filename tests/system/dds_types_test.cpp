@@ -20,7 +20,7 @@ std::map<std::string, std::string> env() {
 TEST_CASE("a sample of every IDL type written by one process is received intact by another",
           "[dds][system]") {
   const std::string type = GENERATE(as<std::string>{}, "Frame", "SpeedSample", "StripProfile",
-                                    "FlatnessProfile", "StripEvent", "RecorderCommand",
+                                    "FlatnessProfile", "StripEvent", "StripData", "RecorderCommand",
                                     "RecorderStatus", "Health");
   INFO("type " << type);
   Process reader({DDS_PEER, "expect", type, "--count", "3"}, env());

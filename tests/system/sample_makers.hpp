@@ -7,6 +7,7 @@
 #include <flatsight/idl/HealthPubSubTypes.h>
 #include <flatsight/idl/RecorderPubSubTypes.h>
 #include <flatsight/idl/SpeedSamplePubSubTypes.h>
+#include <flatsight/idl/StripDataPubSubTypes.h>
 #include <flatsight/idl/StripEventPubSubTypes.h>
 #include <flatsight/idl/StripProfilePubSubTypes.h>
 
@@ -117,6 +118,7 @@ inline void make_sample(idl::RecorderCommand& c, int i) {
   c.action(i % 2 == 0 ? idl::RecorderAction::START_RECORDING : idl::RecorderAction::STOP_RECORDING);
   c.file("/var/lib/flatsight/rec-" + std::to_string(i) + ".fsrec");
   c.playback_rate(1.0 + i);
+  c.origin("plc 10.0.0.20:" + std::to_string(49152 + i));
 }
 inline int index_of(const idl::RecorderCommand& c) { return static_cast<int>(c.command_id()); }
 
@@ -131,6 +133,16 @@ inline void make_sample(idl::RecorderStatus& s, int i) {
   s.message("ok");
 }
 inline int index_of(const idl::RecorderStatus& s) { return static_cast<int>(s.command_id()); }
+
+inline void make_sample(idl::StripData& d, int i) {
+  d.seq(static_cast<std::uint64_t>(i));
+  d.stamp_ns(1000 + i);
+  d.strip_id("COIL-" + std::to_string(4711 + i));
+  d.width_mm(1250.5);
+  d.thickness_mm(0.85);
+  d.origin("plc 10.0.0.20:49152");
+}
+inline int index_of(const idl::StripData& d) { return static_cast<int>(d.seq()); }
 
 inline void make_sample(idl::Health& h, int i) {
   h.service("test");

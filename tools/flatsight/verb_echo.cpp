@@ -7,6 +7,7 @@
 #include <flatsight/idl/HealthPubSubTypes.h>
 #include <flatsight/idl/RecorderPubSubTypes.h>
 #include <flatsight/idl/SpeedSamplePubSubTypes.h>
+#include <flatsight/idl/StripDataPubSubTypes.h>
 #include <flatsight/idl/StripEventPubSubTypes.h>
 #include <flatsight/idl/StripProfilePubSubTypes.h>
 
@@ -61,8 +62,8 @@ void add_echo_verb(CLI::App& app, int& exit_code) {
   auto options = std::make_shared<EchoOptions>();
   verb->add_option("topic", options->topic,
                    "flatsight/frames, flatsight/speed, flatsight/strip_profiles, "
-                   "flatsight/flatness_profiles, flatsight/strip_events, flatsight/recorder/command, "
-                   "flatsight/recorder/status or flatsight/health")
+                   "flatsight/flatness_profiles, flatsight/strip_events, flatsight/strip_data, "
+                   "flatsight/recorder/command, flatsight/recorder/status or flatsight/health")
       ->required();
   verb->add_option("--count", options->count, "stop after N samples (default: until Ctrl-C)")
       ->check(CLI::PositiveNumber);
@@ -84,6 +85,7 @@ void add_echo_verb(CLI::App& app, int& exit_code) {
     else if (t == dds::kStripEventsTopic) exit_code = echo<idl::StripEventPubSubType>(*participant, *options);
     else if (t == dds::kRecorderCommandTopic) exit_code = echo<idl::RecorderCommandPubSubType>(*participant, *options);
     else if (t == dds::kRecorderStatusTopic) exit_code = echo<idl::RecorderStatusPubSubType>(*participant, *options);
+    else if (t == dds::kStripDataTopic) exit_code = echo<idl::StripDataPubSubType>(*participant, *options);
     else if (t == dds::kHealthTopic) exit_code = echo<idl::HealthPubSubType>(*participant, *options);
     else {
       std::fprintf(stderr, "flatsight echo: unknown topic '%s' (see flatsight echo --help)\n", t.c_str());

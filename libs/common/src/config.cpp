@@ -224,6 +224,32 @@ std::vector<double> Config::numbers(const std::string& key, const std::vector<do
   return values;
 }
 
+std::vector<std::string> Config::strings(const std::string& key, const std::vector<std::string>& fallback) const {
+  auto child = lookup(key);
+  if (!child) return fallback;
+  if (!child->IsSequence()) {
+    fail(key, "a list of strings", describe(*child));
+    return fallback;
+  }
+  std::vector<std::string> values;
+  for (std::size_t i = 0; i < child->size(); ++i) {
+    const YAML::Node item = (*child)[i];
+    if (!item.IsScalar()) {
+      fail(key + "[" + std::to_string(i) + "]", "a string", describe(item));
+      return fallback;
+    }
+    values.push_back(item.Scalar());
+  }
+  return values;
+}
+
+std::vector<std::string> Config::keys() const {
+  std::vector<std::string> out;
+  if (!node_->IsMap()) return out;
+  for (const auto& entry : *node_) out.push_back(entry.first.as<std::string>("?"));
+  return out;
+}
+
 namespace {
 void collect_unknown(const YAML::Node& node, const std::string& prefix,
                      const std::set<std::string>& read, const std::string& name,

@@ -27,6 +27,8 @@ bool load_integration_settings(const std::string& path, IntegrationSettings& s, 
     p.tail_frames = static_cast<int>(config.integer("tail_frames", p.tail_frames, 1, 1000));
     p.strip_id_prefix = config.string("strip_id_prefix", p.strip_id_prefix);
     p.despike_mm = config.number("despike_mm", p.despike_mm, 0, 1000);
+    p.integration.shape.zone_count =
+        static_cast<int>(config.integer("zones", p.integration.shape.zone_count, 1, 64));
     s.calibration = config.string("calibration", s.calibration);
     s.out_dir = config.string("out_dir", s.out_dir);
     s.map_width_mm = config.number("map_width_mm", s.map_width_mm, 0, 5000);

@@ -39,7 +39,21 @@ const StripIntegratorParams& checked(const StripIntegratorParams& p) {
 StripIntegrator::StripIntegrator(const StripIntegratorParams& params)
     : params_(checked(params)), integrator_(params.integration) {}
 
-void StripIntegrator::set_next_strip_id(std::string id) { next_id_ = std::move(id); }
+bool valid_strip_id(const std::string& id) {
+  if (id.empty() || id.size() > 64 || id[0] == '.') return false;
+  for (const char c : id) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' ||
+                    c == '_' || c == '.';
+    if (!ok) return false;
+  }
+  return true;
+}
+
+bool StripIntegrator::set_next_strip_id(std::string id) {
+  if (!valid_strip_id(id)) return false;
+  next_id_ = std::move(id);
+  return true;
+}
 
 void StripIntegrator::add_speed(std::int64_t stamp_ns, double speed_mps, bool valid) noexcept {
   if (!valid) {

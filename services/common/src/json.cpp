@@ -287,11 +287,21 @@ json to_json(const idl::StripEvent& e) {
           {"map_cells", e.map_iunits().size()}};
 }
 
+json to_json(const idl::StripData& d) {
+  return {{"seq", d.seq()},
+          {"stamp_ns", d.stamp_ns()},
+          {"strip_id", d.strip_id()},
+          {"width_mm", number(d.width_mm())},
+          {"thickness_mm", number(d.thickness_mm())},
+          {"origin", d.origin()}};
+}
+
 json to_json(const idl::RecorderCommand& c) {
   return {{"command_id", c.command_id()},
           {"action", name_of(c.action())},
           {"file", c.file()},
-          {"playback_rate", number(c.playback_rate())}};
+          {"playback_rate", number(c.playback_rate())},
+          {"origin", c.origin()}};
 }
 
 json to_json(const idl::RecorderStatus& s) {

@@ -9,6 +9,7 @@
 #include <flatsight/idl/Recorder.h>
 #include <flatsight/idl/SpeedSample.h>
 #include <flatsight/idl/StripEvent.h>
+#include <flatsight/idl/StripData.h>
 #include <flatsight/idl/StripProfile.h>
 
 #include <cstdlib>
@@ -51,6 +52,7 @@ void register_all_types() {
     idl::StripEvent event;
     idl::RecorderCommand command;
     idl::RecorderStatus status;
+    idl::StripData strip_data;
     idl::Health health;
   });
 }

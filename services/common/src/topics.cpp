@@ -12,7 +12,7 @@ TopicQos qos_of(const std::string& name) {
   if (name == kStripProfilesTopic) return TopicQos::kStream;
   if (name == kFlatnessProfilesTopic || name == kStripEventsTopic) return TopicQos::kLatched;
   if (name == kRecorderCommandTopic) return TopicQos::kCommand;
-  if (name == kRecorderStatusTopic) return TopicQos::kStatus;
+  if (name == kRecorderStatusTopic || name == kStripDataTopic) return TopicQos::kStatus;
   if (name == kHealthTopic) return TopicQos::kHealth;
   return TopicQos::kStream;
 }

@@ -11,6 +11,7 @@
 
 #include <flatsight/idl/FlatnessProfilePubSubTypes.h>
 #include <flatsight/idl/SpeedSamplePubSubTypes.h>
+#include <flatsight/idl/StripDataPubSubTypes.h>
 #include <flatsight/idl/StripEventPubSubTypes.h>
 #include <flatsight/idl/StripProfilePubSubTypes.h>
 
@@ -72,6 +73,9 @@ int main(int argc, char** argv) {
         *participant, fs::dds::kStripProfilesTopic, 256, fs::common::OverflowPolicy::kDropNewest);
     fs::dds::Reader<fs::idl::SpeedSamplePubSubType> speed(*participant, fs::dds::kSpeedTopic, 1024,
                                                          fs::common::OverflowPolicy::kDropNewest);
+    // The PLC's id of the next strip (through the hmi-bridge); transient local, so an integration
+    // started after the PLC wrote it still names the strip by it.
+    fs::dds::Reader<fs::idl::StripDataPubSubType> strip_data(*participant, fs::dds::kStripDataTopic, 16);
     fs::dds::Writer<fs::idl::FlatnessProfilePubSubType> flatness_out(*participant,
                                                                      fs::dds::kFlatnessProfilesTopic);
     fs::dds::Writer<fs::idl::StripEventPubSubType> events_out(*participant, fs::dds::kStripEventsTopic);
@@ -79,7 +83,7 @@ int main(int argc, char** argv) {
     // are copied into atomics by the worker after each frame (the integrator is not thread-safe).
     std::atomic<std::uint64_t> published{0}, flagged{0}, events{0};
     std::atomic<std::uint64_t> speed_invalid{0}, speed_rejected{0}, frames_rejected{0}, spikes{0}, strips{0},
-        head_restarts{0};
+        head_restarts{0}, strip_ids_refused{0};
     auto copy_integrator_counters = [&] {
       speed_invalid = integrator.speed_invalid();
       speed_rejected = integrator.integrator().speed_rejected();
@@ -105,6 +109,8 @@ int main(int argc, char** argv) {
       h.set_counter("strips", strips.load());
       h.set_counter("head_restarts", head_restarts.load());
       h.set_counter("strip_events", events.load());
+      h.set_counter("strip_data_received", strip_data.received());
+      h.set_counter("strip_ids_refused", strip_ids_refused.load());
     });
     health.set_state(fs::dds::ServiceState::kOk);
     std::fprintf(stderr, "flatsight-integration: running on domain %d, %d fibres, intervals of %.2f m\n",
@@ -147,6 +153,22 @@ int main(int argc, char** argv) {
       }
     };
 
+    auto take_strip_data = [&] {
+      while (auto d = strip_data.pop_for(std::chrono::milliseconds(0))) {
+        const std::string id = d->sample.strip_id().to_string();
+        if (integrator.set_next_strip_id(id)) {
+          std::fprintf(stderr, "flatsight-integration: the next strip is '%s' (%s, width %.1f mm, thickness %.3f mm)%s\n",
+                       id.c_str(), d->sample.origin().c_str(), d->sample.width_mm(), d->sample.thickness_mm(),
+                       integrator.strip_active() ? "; the strip being measured keeps its id" : "");
+        } else {
+          ++strip_ids_refused;
+          std::fprintf(stderr,
+                       "flatsight-integration: strip id '%s' from %s refused: expected 1 to 64 letters, digits, "
+                       "'-', '_' or '.', not starting with '.'\n",
+                       id.c_str(), d->sample.origin().c_str());
+        }
+      }
+    };
     // Speed first, so that a frame finds the samples that bracket it.
     auto take_speed = [&] {
       while (auto s = speed.pop_for(std::chrono::milliseconds(0))) {
@@ -158,6 +180,7 @@ int main(int argc, char** argv) {
       auto item = strip_profiles.pop_for(wait);
       if (!item) return false;
       const auto start_ns = fs::common::monotonic_ns();
+      take_strip_data();
       take_speed();
       fs::integration::from_idl(item->sample, data);
       integrator.add_profile(data);

@@ -58,6 +58,12 @@ class Config {
   std::vector<double> numbers(const std::string& key, const std::vector<double>& fallback,
                               double min, double max) const;
 
+  /// A sequence of strings; the default when absent.
+  std::vector<std::string> strings(const std::string& key, const std::vector<std::string>& fallback) const;
+  /// The keys present in this section, in file order (for sections whose keys are names, such as
+  /// a table of per-field addresses). Each still has to be read to count as known.
+  std::vector<std::string> keys() const;
+
   /// Records a problem found by the caller's own cross-checks (e.g. min < max) for `key`.
   void fail(const std::string& key, const std::string& expected, const std::string& got) const;
 

@@ -56,13 +56,20 @@ struct StripEventData {
   flatness::FlatnessMap map;    ///< the strip's map (tail only)
 };
 
+/// True if `id` can name a strip and its directory of files: 1 to 64 characters among letters,
+/// digits, '-', '_' and '.', not starting with '.' (so never "..", never a path).
+bool valid_strip_id(const std::string& id);
+
 class StripIntegrator {
  public:
   /// Throws std::invalid_argument when params fail validate() (start-up code).
   explicit StripIntegrator(const StripIntegratorParams& params);
 
-  /// The id of the next strip (e.g. the coil number from the PLC); used once.
-  void set_next_strip_id(std::string id);
+  /// The id of the next strip (e.g. the coil number from the PLC); used once. False (and not
+  /// taken) when it fails valid_strip_id().
+  bool set_next_strip_id(std::string id);
+  /// The id set_next_strip_id() gave, until a strip takes it.
+  const std::string& next_strip_id() const { return next_id_; }
   /// A speed reading; invalid readings are not integrated (counted).
   void add_speed(std::int64_t stamp_ns, double speed_mps, bool valid) noexcept;
   /// One frame's strip profile. May complete profiles and events.

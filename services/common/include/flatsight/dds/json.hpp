@@ -9,6 +9,7 @@
 #include <flatsight/idl/Health.h>
 #include <flatsight/idl/Recorder.h>
 #include <flatsight/idl/SpeedSample.h>
+#include <flatsight/idl/StripData.h>
 #include <flatsight/idl/StripEvent.h>
 #include <flatsight/idl/StripProfile.h>
 
@@ -19,6 +20,7 @@ nlohmann::json to_json(const idl::SpeedSample& sample);
 nlohmann::json to_json(const idl::StripProfile& profile);
 nlohmann::json to_json(const idl::FlatnessProfile& profile);
 nlohmann::json to_json(const idl::StripEvent& event);
+nlohmann::json to_json(const idl::StripData& data);
 nlohmann::json to_json(const idl::RecorderCommand& command);
 nlohmann::json to_json(const idl::RecorderStatus& status);
 nlohmann::json to_json(const idl::Health& health);

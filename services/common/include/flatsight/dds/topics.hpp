@@ -14,6 +14,7 @@ inline constexpr const char* kSpeedTopic = "flatsight/speed";
 inline constexpr const char* kStripProfilesTopic = "flatsight/strip_profiles";
 inline constexpr const char* kFlatnessProfilesTopic = "flatsight/flatness_profiles";
 inline constexpr const char* kStripEventsTopic = "flatsight/strip_events";
+inline constexpr const char* kStripDataTopic = "flatsight/strip_data";
 inline constexpr const char* kRecorderCommandTopic = "flatsight/recorder/command";
 inline constexpr const char* kRecorderStatusTopic = "flatsight/recorder/status";
 inline constexpr const char* kHealthTopic = "flatsight/health";
@@ -25,7 +26,7 @@ enum class TopicQos {
   kStream,        ///< reliable, keep last 32, volatile (strip profiles)
   kLatched,       ///< reliable, keep last 64, transient local (flatness profiles, strip events)
   kCommand,       ///< reliable, keep last 16, volatile (recorder commands)
-  kStatus,        ///< reliable, keep last 1, transient local (recorder status)
+  kStatus,        ///< reliable, keep last 1, transient local (recorder status, strip data)
   kHealth,        ///< best effort, keep last 8, automatic liveliness 3 s
 };
 

@@ -23,3 +23,7 @@ add_dependencies(system_extraction_service flatsight flatsight-extraction)
 flatsight_add_test(NAME system_chain_services SOURCES chain_services_test.cpp
   LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 600)
 add_dependencies(system_chain_services flatsight flatsight-acquisition flatsight-extraction flatsight-integration)
+
+flatsight_add_test(NAME system_hmi_bridge SOURCES hmi_bridge_test.cpp
+  LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 600)
+add_dependencies(system_hmi_bridge flatsight-hmi-bridge)

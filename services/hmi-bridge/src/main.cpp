@@ -190,6 +190,7 @@ int main(int argc, char** argv) {
         h.set_counter("plc_timeouts", c.timeouts.load());
         h.set_counter("plc_errors", c.errors.load());
         h.set_counter("plc_blocks_written", c.blocks_written.load());
+        h.set_counter("plc_blocks_skipped", c.blocks_skipped.load());
         const std::string e = client->last_error();
         if (e.empty()) {
           h.set_state(fs::dds::ServiceState::kOk);

@@ -170,7 +170,14 @@ void PlcWriter::run() {
         drop("cannot write the profile block to");
         continue;
       }
-      written_sequence = image[static_cast<std::size_t>(map.field("sequence_begin").address - map.holding_begin())];
+      const std::uint16_t now_written =
+          image[static_cast<std::size_t>(map.field("sequence_begin").address - map.holding_begin())];
+      // Sequences run 1..65535: the distance from the last block written, less one, was skipped.
+      if (written_sequence != 0) {
+        const int distance = (now_written - written_sequence + 65535) % 65535;
+        if (distance > 1) counters_.blocks_skipped += static_cast<std::uint64_t>(distance - 1);
+      }
+      written_sequence = now_written;
       ++counters_.blocks_written;
     }
     const std::int64_t now = common::monotonic_ns();

@@ -44,6 +44,8 @@ struct ClientCounters {
   std::atomic<std::uint64_t> timeouts{0};         ///< requests without an answer in time
   std::atomic<std::uint64_t> errors{0};           ///< other failed requests (exceptions, resets)
   std::atomic<std::uint64_t> blocks_written{0};   ///< profile blocks written whole
+  /// Profiles superseded by a newer one before they could be written (the PLC gets the latest).
+  std::atomic<std::uint64_t> blocks_skipped{0};
   std::atomic<std::uint64_t> requests{0};         ///< requests sent
 };
 

@@ -39,6 +39,8 @@ struct WriteRange {
 
 int word_at(const std::uint8_t* p) { return (p[0] << 8) | p[1]; }
 
+constexpr int MODBUS_TCP_HEADER_LENGTH_BYTES = 7;  // transaction id, protocol id, length, unit id
+
 /// The write of a request, from its PDU (function code first), `n` bytes of it. libmodbus's
 /// modbus_receive has already checked that the length fits the function.
 WriteRange write_range(const std::uint8_t* pdu, int n) {
@@ -70,6 +72,13 @@ bool handle_request(modbus_t* ctx, ReplyMapping& mapping, const std::uint8_t* re
                     const ClientInfo& client, BridgeState& state, ServerCounters& counters) {
   const int header = modbus_get_header_length(ctx);
   if (length <= header) return false;
+  // libmodbus sizes a TCP request by its function code; the MBAP header must agree: protocol id 0
+  // and a length field that counts the unit id and the PDU. Anything else is not Modbus.
+  if (header == MODBUS_TCP_HEADER_LENGTH_BYTES &&
+      (word_at(request + 2) != 0 || word_at(request + 4) != length - 6)) {
+    ++counters.malformed;
+    return false;
+  }
   const std::uint8_t* pdu = request + header;
   const int pdu_length = length - header;
   const WriteRange w = write_range(pdu, pdu_length);
@@ -254,7 +263,7 @@ void ModbusServer::serve_tcp_client(int fd, std::string name) {
       if (errno != ECONNRESET && errno != ETIMEDOUT && errno != EPIPE) ++counters_.malformed;
       break;
     }
-    if (!handle_request(ctx, mapping, request.data(), n, client, state_, counters_)) break;
+    if (!handle_request(ctx, mapping, request.data(), n, client, state_, counters_)) break;  // malformed or unsendable
   }
   close(fd);
   modbus_set_socket(ctx, -1);

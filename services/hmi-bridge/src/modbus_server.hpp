@@ -72,7 +72,9 @@ class ReplyMapping {
 
 /// Answers one request received on `ctx` (as modbus_receive returned it, `length` bytes): checks
 /// the write rules, answers from a fresh copy of the image, takes what was written into `state`.
-/// Returns false when the connection should be closed (the reply could not be sent).
+/// Returns false when the connection should be closed: a TCP frame whose MBAP header is not
+/// Modbus (protocol id not 0, length not the frame's; counted as malformed), or a reply that could
+/// not be sent.
 bool handle_request(modbus_t* ctx, ReplyMapping& mapping, const std::uint8_t* request, int length,
                     const ClientInfo& client, BridgeState& state, ServerCounters& counters);
 

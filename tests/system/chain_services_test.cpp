@@ -18,6 +18,7 @@
 #include <flatsight/idl/StripProfilePubSubTypes.h>
 
 #include "flatsight/dds/endpoints.hpp"
+#include "chain_setup.hpp"
 #include "flatsight/dds/json.hpp"
 #include "process.hpp"
 
@@ -25,10 +26,7 @@ namespace fs = flatsight;
 using fs::testing::Process;
 
 namespace {
-std::string source_dir() {
-  const char* s = std::getenv("FLATSIGHT_SOURCE_DIR");
-  return s != nullptr ? s : ".";
-}
+using fs::testing::source_dir;
 
 std::string read_all(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -48,27 +46,11 @@ void read_health(fs::dds::Reader<fs::idl::HealthPubSubType>& health, std::map<st
 
 TEST_CASE("acquisition, extraction and integration over DDS produce the flatness of an emulated strip",
           "[system][chain]") {
-  const std::string dir = fs::testing::temp_dir("flatsight-chain");
-  const std::string scenario = source_dir() + "/deploy/scenarios/head_tail.yaml";
+  const fs::testing::ChainFiles chain = fs::testing::prepare_chain("flatsight-chain");
+  const std::string& dir = chain.dir;
   const std::map<std::string, std::string> env = {
       {"FLATSIGHT_DOMAIN", std::to_string(fs::testing::test_domain())},
       {"FLATSIGHT_DDS_PROFILES", source_dir() + "/deploy/fastdds/one_host.xml"}};
-
-  // Site set-up, as deploy/demo does it: calibration and roll-path characterisation.
-  Process simulate({fs::testing::bin("flatsight"), "simulate", "--scenario", scenario, "--frames", "1",
-                    "--out", dir + "/sim"});
-  REQUIRE(simulate.wait(120) == 0);
-  Process roll({fs::testing::bin("flatsight"), "chain", "--scenario", scenario, "--frames", "1", "--out",
-                dir + "/roll"});
-  REQUIRE(roll.wait(120) == 0);
-  REQUIRE(std::filesystem::exists(dir + "/roll/stripe.yaml"));
-  std::ofstream(dir + "/extraction.yaml") << "calibration: " << dir << "/sim/calibration.yaml\n"
-                                          << "stripe_params: " << dir << "/roll/stripe.yaml\n";
-  std::ofstream(dir + "/integration.yaml") << "interval_m: 1.0\nout_dir: " << dir << "/strips\n"
-                                           << "calibration: " << dir << "/sim/calibration.yaml\n";
-  std::ofstream(dir + "/acquisition.yaml") << "emulator:\n  scenario: " << scenario << "\n  seed: 2\n"
-                                           << "camera:\n  source: emulator\n  frames_per_m: 20\n"
-                                           << "  max_rate_hz: 100\nspeed:\n  source: emulator\n";
 
   setenv("FLATSIGHT_DOMAIN", env.at("FLATSIGHT_DOMAIN").c_str(), 1);
   setenv("FLATSIGHT_DDS_PROFILES", env.at("FLATSIGHT_DDS_PROFILES").c_str(), 1);

@@ -29,6 +29,7 @@
 #include <flatsight/idl/StripDataPubSubTypes.h>
 #include <flatsight/idl/StripEventPubSubTypes.h>
 
+#include "chain_setup.hpp"
 #include "flatsight/common/clock.hpp"
 #include "flatsight/dds/endpoints.hpp"
 #include "process.hpp"
@@ -39,10 +40,7 @@ using nlohmann::json;
 
 namespace {
 
-std::string source_dir() {
-  const char* s = std::getenv("FLATSIGHT_SOURCE_DIR");
-  return s != nullptr ? s : ".";
-}
+using fs::testing::source_dir;
 
 std::string peer_script() { return source_dir() + "/tests/system/peers/plc_peer.py"; }
 
@@ -542,4 +540,84 @@ TEST_CASE("over Modbus RTU on a serial line the PLC reads the heartbeat and the 
   bridge.signal(SIGTERM);
   CHECK(bridge.wait(20) == 0);
   socat.signal(SIGTERM);
+}
+
+TEST_CASE("under the live chain a PLC names the strip and reads every flatness profile the integration publishes",
+          "[system][hmi-bridge][modbus][chain]") {
+  Dds dds;
+  const fs::testing::ChainFiles chain = fs::testing::prepare_chain("flatsight-bridge-chain", "zones: 8\n");
+  const std::string config =
+      write_file(chain.dir + "/bridge.yaml", "server:\n  port: 0\nregisters:\n  zones: 8\n  word_order: CDAB\n");
+  const std::string map = register_map(config, chain.dir);
+  fs::dds::Reader<fs::idl::FlatnessProfilePubSubType> profiles(*dds.participant, fs::dds::kFlatnessProfilesTopic, 256);
+  fs::dds::Reader<fs::idl::StripEventPubSubType> events(*dds.participant, fs::dds::kStripEventsTopic, 16);
+  fs::dds::Reader<fs::idl::HealthPubSubType> health(*dds.participant, fs::dds::kHealthTopic, 256);
+  Process bridge({fs::testing::bin("flatsight-hmi-bridge"), "--config", config}, dds.env());
+  Process integration({fs::testing::bin("flatsight-integration"), "--config", chain.integration_config}, dds.env());
+  Process extraction({fs::testing::bin("flatsight-extraction"), "--config", chain.extraction_config}, dds.env());
+  const int port = listening_port(bridge);
+  REQUIRE(port > 0);
+  const std::string p = std::to_string(port);
+  REQUIRE(profiles.wait_for_writers(1, std::chrono::seconds(30)));
+  // The link extraction -> integration is up before the camera starts (what comes before is lost).
+  std::map<std::string, std::int64_t> counters;
+  REQUIRE(eventually(30.0, [&] {
+    while (auto h = health.pop_for(std::chrono::milliseconds(0))) {
+      for (std::size_t i = 0; i < h->sample.counter_names().size(); ++i) {
+        counters[h->sample.service().to_string() + "/" + h->sample.counter_names()[i].to_string()] =
+            static_cast<std::int64_t>(h->sample.counter_values()[i]);
+      }
+    }
+    return counters["integration/strip_profiles_writers"] >= 1 && counters["hmi-bridge/flatness_profiles_writers"] >= 1;
+  }));
+
+  // At the start of the coil the PLC writes its id: the integration names the strip by it.
+  CHECK(plc({"strip", "--port", p, "--map", map, "--id", "COIL-4711", "--width", "1200", "--commit", "1"})["ok"] == true);
+  REQUIRE(eventually(10.0, [&] { return integration.err().find("the next strip is 'COIL-4711'") != std::string::npos; }));
+  Process poller({"/usr/bin/python3", peer_script(), "poll", "--port", p, "--map", map, "--seconds", "120"});
+  Process acquisition({fs::testing::bin("flatsight-acquisition"), "--config", chain.acquisition_config,
+                       "--wait-for-readers", "30"},
+                      dds.env());
+  std::vector<fs::idl::FlatnessProfile> published;
+  bool tail = false;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(90);
+  while (!tail && std::chrono::steady_clock::now() < until) {
+    if (auto s = profiles.pop_for(std::chrono::milliseconds(50))) published.push_back(s->sample);
+    while (auto e = events.pop_for(std::chrono::milliseconds(0))) {
+      if (e->sample.kind() == fs::idl::StripEventKind::TAIL_OUT) tail = true;
+    }
+  }
+  INFO("integration: " << integration.err().substr(0, 3000));
+  REQUIRE(tail);
+  while (auto s = profiles.pop_for(std::chrono::milliseconds(500))) published.push_back(s->sample);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  poller.signal(SIGTERM);
+  REQUIRE(poller.wait(20) == 0);
+  const auto lines = json_lines(poller.out());
+  REQUIRE(!lines.empty());
+  CHECK(lines.back()["summary"]["torn"] == 0);
+  std::map<int, json> seen;
+  for (const auto& l : lines) {
+    if (l.contains("interval")) seen[l["interval"].get<int>()] = l;
+  }
+  REQUIRE(published.size() >= 2);
+  CHECK(seen.size() == published.size());
+  for (const auto& s : published) {
+    INFO("interval " << s.interval());
+    CHECK(s.strip_id().to_string() == "COIL-4711");
+    REQUIRE(seen.count(static_cast<int>(s.interval())) == 1);
+    const json& b = seen[static_cast<int>(s.interval())];
+    CHECK(b["strip_id"] == "COIL-4711");
+    CHECK(b["max_iunits"].get<float>() == s.max_iunits());
+    CHECK(b["defect_class"] == static_cast<int>(s.defect()));
+    CHECK(b["quality_flags"] == s.quality_flags());
+    REQUIRE(b["zone_iunits"].size() == 8);
+    REQUIRE(s.zone_iunits().size() == 8);
+    for (std::size_t z = 0; z < 8; ++z) CHECK(b["zone_iunits"][z].get<float>() == s.zone_iunits()[z]);
+  }
+  CHECK(std::filesystem::exists(chain.dir + "/strips/COIL-4711/profiles.csv"));
+  for (Process* s : {&acquisition, &extraction, &integration, &bridge}) {
+    s->signal(SIGTERM);
+    CHECK(s->wait(20) == 0);
+  }
 }

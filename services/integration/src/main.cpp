@@ -190,6 +190,7 @@ int main(int argc, char** argv) {
       return true;
     };
     while (!signals.requested()) {
+      take_strip_data();
       take_speed();
       take_profile(std::chrono::milliseconds(20));
     }

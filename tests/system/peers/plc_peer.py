@@ -133,10 +133,12 @@ def poll(client, args):
     begin, _ = block_span(fields)
     hb = fields["heartbeat"]["address"]
     until = time.monotonic() + args.seconds
+    stopped = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stopped.set())  # SIGTERM ends the poll with its summary
     last = None
     reads = torn = failures = 0
     heartbeats = []
-    while time.monotonic() < until:
+    while time.monotonic() < until and not stopped.is_set():
         t0 = time.monotonic()
         regs = read_block(client, fields, args.unit)
         if regs is None:

@@ -8,6 +8,14 @@ if(TARGET flatsight_test_support)
     FLATSIGHT_SOURCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}"
     FLATSIGHT_BIN_DIR_DEFAULT="${CMAKE_BINARY_DIR}/bin")
   add_dependencies(bench_extraction_service flatsight-extraction)
+
+  # The PLC bridge in server mode, fed profiles over DDS and read over Modbus TCP on loopback.
+  flatsight_add_bench(bench_hmi_bridge SOURCES hmi_bridge_bench.cpp
+    LIBS flatsight::dds flatsight_test_support PkgConfig::MODBUS CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_compile_definitions(bench_hmi_bridge PRIVATE
+    FLATSIGHT_SOURCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}"
+    FLATSIGHT_BIN_DIR_DEFAULT="${CMAKE_BINARY_DIR}/bin")
+  add_dependencies(bench_hmi_bridge flatsight-hmi-bridge)
 else()
   message(STATUS "bench/services: needs the tests' process support (FLATSIGHT_BUILD_TESTS=ON); skipped")
 endif()

@@ -161,12 +161,15 @@ int main(int argc, char** argv) {
                  config.registers.format == br::ValueFormat::kFloat32 ? "float32" : "int16",
                  map->field("heartbeat").address, map->field("status").address);
 
+    std::atomic<std::uint64_t> latency_max_us{0}, processing_max_us{0};
     std::atomic<std::uint64_t> profiles_seen{0}, strip_data_published{0}, strip_data_refused{0}, recorder_commands{0};
     health.on_report([&](fs::dds::HealthPublisher& h) {
       h.set_counter("profiles_received", flatness.received());
       h.set_counter("profiles_dropped", flatness.dropped());
       h.set_counter("flatness_profiles_writers", static_cast<std::uint64_t>(flatness.matched()));
       h.set_counter("sequence", state.sequence());
+      h.set_counter("latency_max_us", latency_max_us.load());
+      h.set_counter("processing_max_us", processing_max_us.load());
       h.set_counter("status", state.status());
       h.set_counter("strip_data_published", strip_data_published.load());
       h.set_counter("strip_data_refused", strip_data_refused.load());
@@ -257,8 +260,12 @@ int main(int argc, char** argv) {
         const std::int64_t start_ns = fs::common::monotonic_ns();
         state.set_profile(values, usable, duration_s, start_ns);
         const std::int64_t done_ns = fs::common::monotonic_ns();
+        const auto processing_us = static_cast<std::uint64_t>((done_ns - start_ns) / 1000);
+        const auto latency_us = static_cast<std::uint64_t>((done_ns - p->received_ns) / 1000);
         health.processing().record_us(static_cast<double>(done_ns - start_ns) / 1000.0);
         health.latency().record_us(static_cast<double>(done_ns - p->received_ns) / 1000.0);
+        if (latency_us > latency_max_us) latency_max_us = latency_us;
+        if (processing_us > processing_max_us) processing_max_us = processing_us;
         ++profiles_seen;
       }
       const std::int64_t now = fs::common::monotonic_ns();

@@ -66,6 +66,16 @@ bool count_in_range(const WriteRange& w) {
   return w.count >= 1 && w.count <= max;
 }
 
+/// Whether libmodbus sizes a request of `function` from its fields. Of any other function it reads
+/// the function code only, whatever the MBAP length says, and answers exception 01 after flushing
+/// the rest.
+bool framed_by_libmodbus(int function) {
+  return function <= MODBUS_FC_WRITE_SINGLE_REGISTER || function == MODBUS_FC_READ_EXCEPTION_STATUS ||
+         function == MODBUS_FC_WRITE_MULTIPLE_COILS || function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS ||
+         function == MODBUS_FC_REPORT_SLAVE_ID || function == MODBUS_FC_MASK_WRITE_REGISTER ||
+         function == MODBUS_FC_WRITE_AND_READ_REGISTERS;
+}
+
 }  // namespace
 
 bool handle_request(modbus_t* ctx, ReplyMapping& mapping, const std::uint8_t* request, int length,
@@ -73,9 +83,11 @@ bool handle_request(modbus_t* ctx, ReplyMapping& mapping, const std::uint8_t* re
   const int header = modbus_get_header_length(ctx);
   if (length <= header) return false;
   // libmodbus sizes a TCP request by its function code; the MBAP header must agree: protocol id 0
-  // and a length field that counts the unit id and the PDU. Anything else is not Modbus.
+  // and, for the functions it sizes, a length field that counts the unit id and the PDU. Anything
+  // else is not Modbus.
   if (header == MODBUS_TCP_HEADER_LENGTH_BYTES &&
-      (word_at(request + 2) != 0 || word_at(request + 4) != length - 6)) {
+      (word_at(request + 2) != 0 ||
+       (framed_by_libmodbus(request[header]) && word_at(request + 4) != length - 6))) {
     ++counters.malformed;
     return false;
   }
@@ -83,6 +95,11 @@ bool handle_request(modbus_t* ctx, ReplyMapping& mapping, const std::uint8_t* re
   const int pdu_length = length - header;
   const WriteRange w = write_range(pdu, pdu_length);
   ++counters.requests;
+  // libmodbus does not answer this one at all (modbus_reply fails with ENOPROTOOPT).
+  if (pdu[0] == MODBUS_FC_READ_EXCEPTION_STATUS) {
+    ++counters.exceptions;
+    return modbus_reply_exception(ctx, request, MODBUS_EXCEPTION_ILLEGAL_FUNCTION) != -1;
+  }
   // A count out of the protocol's range is libmodbus's to refuse (exception 03, illegal value).
   if (w.writes && count_in_range(w)) {
     int exception = 0;

@@ -85,6 +85,11 @@ std::unique_ptr<Participant> Participant::create(const ParticipantOptions& optio
 
   std::unique_ptr<Participant> self(new Participant());
   self->domain_ = domain;
+  if (options.type_information >= 0) {
+    self->type_information_ = options.type_information != 0;
+  } else if (const char* env = std::getenv("FLATSIGHT_DDS_TYPE_INFORMATION")) {
+    self->type_information_ = std::string(env) == "1";
+  }
   DomainParticipantQos qos = PARTICIPANT_QOS_DEFAULT;
   if (!file.empty()) {
     if (!options.profile.empty()) {
@@ -116,6 +121,9 @@ Topic* Participant::topic_of(const std::string& name, TypeSupport type) {
   auto found = topics_.find(name);
   if (found != topics_.end()) return found->second;
   if (participant_->find_type(type.get_type_name()).empty()) {
+    // Set before the type is registered: discovery data is filled from it.
+    type->auto_fill_type_information(type_information_);
+    type->auto_fill_type_object(true);
     if (type.register_type(participant_) != ReturnCode_t::RETCODE_OK) return nullptr;
   }
   Topic* topic = participant_->create_topic(name, type.get_type_name(), TOPIC_QOS_DEFAULT);

@@ -25,6 +25,13 @@ struct ParticipantOptions {
   int domain = -1;
   /// Participant name shown by DDS tools, e.g. "flatsight-extraction".
   std::string name = "flatsight";
+  /// Whether discovery advertises the XTypes TypeInformation of each type (PID 0x0075) besides its
+  /// TypeObject. Fast DDS 2.9's TypeInformation is not what XTypes 1.3 implementations accept:
+  /// Cyclone DDS, for one, drops every endpoint that sends it, so no other vendor's tool could
+  /// read or write a flatsight topic. Off by default; the TypeObject alone still lets Fast DDS's
+  /// dynamic tools discover the types (docs/topics.md). -1: $FLATSIGHT_DDS_TYPE_INFORMATION
+  /// ("1" on), else off.
+  int type_information = -1;
   /// Optional listener for discovery callbacks (owned by the caller, outlives the participant).
   eprosima::fastdds::dds::DomainParticipantListener* listener = nullptr;
 };
@@ -46,6 +53,8 @@ class Participant {
   eprosima::fastdds::dds::Publisher* publisher() const { return publisher_; }
   eprosima::fastdds::dds::Subscriber* subscriber() const { return subscriber_; }
   int domain() const { return domain_; }
+  /// Whether this participant's types advertise their TypeInformation (see ParticipantOptions).
+  bool type_information() const { return type_information_; }
 
   /// The topic `name` of type `PubSubT`, registering the type and creating the topic once.
   template <typename PubSubT>
@@ -63,6 +72,7 @@ class Participant {
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
   int domain_ = 0;
+  bool type_information_ = false;
   std::mutex mutex_;
   std::map<std::string, eprosima::fastdds::dds::Topic*> topics_;
 };

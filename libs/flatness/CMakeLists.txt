@@ -1,10 +1,27 @@
 # libs/flatness: fibres, eq. (9) integration, I-units, steepness, shape, flatness maps.
+# compute_profile's passes (src/profile/, in the order it runs them) are inline templates in
+# headers: each of its two builds in integration.cpp inlines them. analyse_shape's passes
+# (src/shape/) are ordinary functions, built for the baseline only.
 add_library(flatsight_flatness STATIC
   src/fibres.cpp
   src/integration.cpp
+  src/profile/state.hpp
+  src/profile/rows.hpp
+  src/profile/rigid_motion.hpp
+  src/profile/false_points.hpp
+  src/profile/ends.hpp
+  src/profile/coverage.hpp
+  src/profile/eq9.hpp
+  src/profile/waves.hpp
+  src/profile/iunits.hpp
   src/map.cpp
   src/profile.cpp
-  src/shape.cpp)
+  src/shape.cpp
+  src/shape/passes.hpp
+  src/shape/zones.cpp
+  src/shape/legendre.cpp
+  src/shape/decomposition.cpp
+  src/shape/classify.cpp)
 add_library(flatsight::flatness ALIAS flatsight_flatness)
 target_include_directories(flatsight_flatness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flatsight_flatness PRIVATE opencv_core opencv_imgproc opencv_imgcodecs)

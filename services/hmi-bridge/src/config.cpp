@@ -97,7 +97,12 @@ bool load_config(const std::string& path, BridgeConfig& out, std::vector<std::st
     r.coil_address = static_cast<int>(registers.integer("coil_address", r.coil_address, 0, 65535));
     const auto addresses = registers.section("addresses");
     for (const auto& key : addresses.keys()) {
-      r.addresses[key] = static_cast<int>(addresses.integer(key, 0, 0, 65535));
+      const auto address = static_cast<int>(addresses.integer(key, 0, 0, 65535));
+      if (!addresses.has(key)) {
+        addresses.fail(key, "an address in [0, 65535]", "nothing");
+        continue;
+      }
+      r.addresses[key] = address;
     }
 
     const auto status = config.section("status");

@@ -76,6 +76,15 @@ bool framed_by_libmodbus(int function) {
          function == MODBUS_FC_WRITE_AND_READ_REGISTERS;
 }
 
+/// The values of the range a request writes, as the mapping holds them now.
+std::vector<std::uint16_t> written(const modbus_mapping_t& m, const RegisterMap& map, const WriteRange& w) {
+  std::vector<std::uint16_t> out;
+  for (int a = w.address; a < w.address + w.count; ++a) {
+    out.push_back(w.table == Table::kCoil ? m.tab_bits[a - map.coil_begin()] : m.tab_registers[a - map.holding_begin()]);
+  }
+  return out;
+}
+
 }  // namespace
 
 bool handle_request(modbus_t* ctx, ReplyMapping& mapping, const std::uint8_t* request, int length,
@@ -120,8 +129,14 @@ bool handle_request(modbus_t* ctx, ReplyMapping& mapping, const std::uint8_t* re
     std::memcpy(m->tab_input_registers, m->tab_registers,
                 static_cast<std::size_t>(m->nb_input_registers) * sizeof(std::uint16_t));
   }
+  // What the written range held before: a write libmodbus refuses (a coil value other than 0 or
+  // FF00, a read part out of the map) leaves it as it was, and must not be taken as a write, or a
+  // copy older than another client's write could be put back.
+  std::vector<std::uint16_t> before;
+  const bool in_map = w.writes && count_in_range(w) && state.map().plc_may_write(w.table, w.address, w.count);
+  if (in_map) before = written(*m, state.map(), w);
   const int rc = modbus_reply(ctx, request, length, m);
-  if (w.writes && count_in_range(w)) {
+  if (in_map && written(*m, state.map(), w) != before) {
     ++counters.writes;
     state.apply_plc_write(w.table, w.address, w.count, m->tab_registers, m->tab_bits, client.name);
   }
@@ -263,6 +278,9 @@ void ModbusServer::serve_tcp_client(int fd, std::string name) {
   modbus_set_socket(ctx, fd);
   // A request arrives whole within 0.5 s of its first byte, or the connection is dropped.
   modbus_set_byte_timeout(ctx, 0, 500000);
+  // libmodbus waits this long before it answers a request it refuses (to flush what follows):
+  // short, so that a bad request costs its connection little.
+  modbus_set_response_timeout(ctx, 0, 50000);
   modbus_set_indication_timeout(ctx, 1, 0);
   ReplyMapping mapping(state_.map());
   const std::string host = name.substr(0, name.rfind(':'));

@@ -306,7 +306,7 @@ std::uint32_t join_u32(const std::uint16_t in[2], WordOrder order) {
 }
 
 std::int16_t to_counts(double value, double scale) {
-  if (!std::isfinite(value) || scale <= 0.0) return 0;
+  if (std::isnan(value) || scale <= 0.0) return 0;
   const double counts = std::round(value / scale);
   return static_cast<std::int16_t>(std::clamp(counts, -32768.0, 32767.0));
 }

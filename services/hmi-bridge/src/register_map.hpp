@@ -167,7 +167,7 @@ class RegisterWriter {
 /// 32-bit value to two registers in `order`, and back.
 void split_u32(std::uint32_t v, WordOrder order, std::uint16_t out[2]);
 std::uint32_t join_u32(const std::uint16_t in[2], WordOrder order);
-/// A physical value to int16 counts of `scale`, rounded and clamped; NaN gives 0.
+/// A physical value to int16 counts of `scale`, rounded and clamped (infinities too); NaN gives 0.
 std::int16_t to_counts(double value, double scale);
 
 }  // namespace flatsight::bridge

@@ -542,6 +542,53 @@ TEST_CASE("over Modbus RTU on a serial line the PLC reads the heartbeat and the 
   socat.signal(SIGTERM);
 }
 
+TEST_CASE("as an RTU master on a serial line the bridge writes each profile into the PLC's registers",
+          "[system][hmi-bridge][modbus]") {
+  Dds dds;
+  const std::string dir = fs::testing::temp_dir("flatsight-bridge-rtu-client");
+  Process socat({"/usr/bin/socat", "pty,raw,echo=0,link=" + dir + "/bridge-tty",
+                 "pty,raw,echo=0,link=" + dir + "/plc-tty"});
+  REQUIRE(eventually(5.0, [&] {
+    return std::filesystem::exists(dir + "/bridge-tty") && std::filesystem::exists(dir + "/plc-tty");
+  }));
+  const std::string config = write_file(dir + "/bridge.yaml",
+                                        "role: client\nclient:\n  transport: rtu\n  unit_id: 5\n  timeout_ms: 300\n"
+                                        "  rtu:\n    device: " + dir + "/bridge-tty\n    baud: 38400\n"
+                                        "    parity: N  # a pty has no parity\n");
+  const std::string map = register_map(config, dir);
+  fs::dds::Writer<fs::idl::FlatnessProfilePubSubType> profiles(*dds.participant, fs::dds::kFlatnessProfilesTopic);
+  Process plc_server({"/usr/bin/python3", peer_script(), "serve", "--device", dir + "/plc-tty", "--baud", "38400",
+                      "--parity", "N", "--unit", "5", "--port", "0", "--map", map});
+  REQUIRE(eventually(10.0, [&] { return plc_server.out().find("listening") != std::string::npos; }));
+  Process bridge({fs::testing::bin("flatsight-hmi-bridge"), "--config", config}, dds.env());
+  REQUIRE(profiles.wait_for_readers(1, std::chrono::seconds(20)));
+  std::vector<fs::idl::FlatnessProfile> sent;
+  for (int i = 0; i < 5; ++i) {
+    sent.push_back(profile(i, fs::common::monotonic_ns()));
+    profiles.write(sent.back());
+    std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  }
+  INFO("bridge: " << bridge.err());
+  CHECK(eventually(5.0, [&] { return plc_server.out().find("\"interval\": 4") != std::string::npos; }));
+  plc_server.signal(SIGTERM);
+  REQUIRE(plc_server.wait(10) == 0);
+  const auto lines = json_lines(plc_server.out());
+  std::map<int, json> seen;
+  for (const auto& l : lines) {
+    if (l.contains("interval")) seen[l["interval"].get<int>()] = l;
+  }
+  CHECK(seen.size() == sent.size());
+  for (const auto& s : sent) {
+    INFO("interval " << s.interval());
+    REQUIRE(seen.count(static_cast<int>(s.interval())) == 1);
+    check_block(seen[static_cast<int>(s.interval())], s);
+  }
+  CHECK(lines.back()["summary"]["torn"] == 0);
+  bridge.signal(SIGTERM);
+  CHECK(bridge.wait(20) == 0);
+  socat.signal(SIGTERM);
+}
+
 TEST_CASE("under the live chain a PLC names the strip and reads every flatness profile the integration publishes",
           "[system][hmi-bridge][modbus][chain]") {
   Dds dds;

@@ -10,7 +10,8 @@ and speaks Modbus to the bridge as a PLC would:
   write      writes registers (function 16), prints {"ok", "exception"}
   coil       writes one coil (function 5), prints {"ok", "exception"}
   strip      writes plc_strip_id, plc_width_mm, plc_thickness_mm, then plc_strip_commit
-  serve      a Modbus TCP server standing in for the PLC when the bridge is the client; prints a
+  serve      a Modbus TCP (or, with --device, RTU) server standing in for the PLC when the bridge is
+             the client; prints a
              JSON line for every new profile block written whole into it and, at exit (SIGTERM),
              a summary with the torn states its memory ever held between two writes
   rtu-poll   like poll, over a serial line (Modbus RTU)
@@ -208,7 +209,8 @@ def cmd_strip(args):
 def cmd_serve(args):
     """A PLC's memory: holding registers 0..4999 and coils 0..99, zero-based addresses."""
     from pymodbus.datastore import ModbusSequentialDataBlock, ModbusServerContext, ModbusSlaveContext
-    from pymodbus.server import StartTcpServer
+    from pymodbus.server import StartSerialServer, StartTcpServer
+    from pymodbus.transaction import ModbusRtuFramer
 
     fields = load_map(args.map)
     begin, end = block_span(fields)
@@ -256,8 +258,13 @@ def cmd_serve(args):
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
-    print(json.dumps({"listening": args.port}), flush=True)
-    StartTcpServer(context=context, address=("127.0.0.1", args.port))
+    if args.device:
+        print(json.dumps({"listening": args.device}), flush=True)
+        StartSerialServer(context=context, framer=ModbusRtuFramer, port=args.device, baudrate=args.baud,
+                          parity=args.parity, bytesize=8, stopbits=1, timeout=0.05)
+    else:
+        print(json.dumps({"listening": args.port}), flush=True)
+        StartTcpServer(context=context, address=("127.0.0.1", args.port))
 
 
 def cmd_poll(args):
@@ -316,6 +323,9 @@ def main():
     p.set_defaults(run=cmd_strip)
     p = sub.add_parser("serve")
     common(p)
+    p.add_argument("--device", default=None, help="serve Modbus RTU on this serial device instead of TCP")
+    p.add_argument("--baud", type=int, default=19200)
+    p.add_argument("--parity", default="E")
     p.add_argument("--map", required=True)
     p.add_argument("--set", action="append", default=[], metavar="ADDRESS=VALUE")
     p.add_argument("--set-strip", action="append", metavar="ID,WIDTH,THICKNESS,COMMIT")

@@ -287,6 +287,116 @@ void text(cv::Mat& img, const std::string& s, cv::Point at, double scale = 0.45,
   cv::putText(img, s, at, cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
 }
 
+/// The colour scale of a map: the valid values' range, and the limit the colours reach.
+struct ColourScale {
+  double lo = 0.0, hi = 0.0;
+  bool signed_scale = false;  ///< blue - white - red from -limit to limit; else white - red from 0
+  double limit = 0.0, cmin = 0.0;
+  bool clipped = false;       ///< values beyond the limit (they show the end colour)
+  cv::Vec3b colour(double v) const { return signed_scale ? diverging(v / limit) : diverging((v - cmin) / limit); }
+};
+
+ColourScale colour_scale(const FlatnessMap& map, const MapRenderParams& params) {
+  ColourScale sc;
+  for (std::size_t k = 0; k < map.iunits.size(); ++k) {
+    if (map.valid[k] == 0) continue;
+    sc.lo = std::min(sc.lo, map.iunits[k]);
+    sc.hi = std::max(sc.hi, map.iunits[k]);
+  }
+  sc.signed_scale = sc.lo < 0.0;
+  // Automatic scale: the 99th percentile of |I|, so that a few false points do not wash out the
+  // map; cells beyond it show the end colour, and the title says the scale is clipped.
+  std::vector<double> magnitudes;
+  magnitudes.reserve(map.iunits.size());
+  for (std::size_t k = 0; k < map.iunits.size(); ++k) {
+    if (map.valid[k] != 0) magnitudes.push_back(std::fabs(map.iunits[k]));
+  }
+  double p99 = 0.0;
+  if (!magnitudes.empty()) {
+    auto nth = magnitudes.begin() + static_cast<std::ptrdiff_t>((magnitudes.size() - 1) * 99 / 100);
+    std::nth_element(magnitudes.begin(), nth, magnitudes.end());
+    p99 = *nth;
+  }
+  const double largest = std::max(std::fabs(sc.lo), std::fabs(sc.hi));
+  sc.limit = params.limit_iu > 0.0 ? params.limit_iu : nice_ceil(std::max(p99, 1e-3));
+  sc.clipped = largest > sc.limit;
+  sc.cmin = sc.signed_scale ? -sc.limit : 0.0;
+  return sc;
+}
+
+/// Where the plot sits in the image (margins left, right, top, bottom) and its length axis (m).
+struct MapLayout {
+  int pw = 0, ph = 0;
+  int ml = 80, mr = 130, mt = 50, mb = 60;
+  double y0 = 0.0, y1 = 0.0;
+};
+
+/// The cells: each pixel row shows the profile whose interval centre is nearest (overlapping
+/// intervals tile without gaps); invalid fibres grey.
+void draw_cells(cv::Mat& img, const FlatnessMap& map, const ColourScale& sc, const MapLayout& l) {
+  const std::size_t rows = map.rows();
+  const int n = map.fibre_count;
+  std::vector<double> centre(rows);
+  for (std::size_t r = 0; r < rows; ++r) centre[r] = 0.5 * (map.start_m[r] + map.end_m[r]);
+  std::vector<std::size_t> order(rows);
+  for (std::size_t r = 0; r < rows; ++r) order[r] = r;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return centre[a] < centre[b]; });
+  std::size_t k = 0;
+  for (int py = 0; py < l.ph; ++py) {
+    const double y = l.y0 + (py + 0.5) / l.ph * (l.y1 - l.y0);
+    while (k + 1 < rows && std::fabs(centre[order[k + 1]] - y) <= std::fabs(centre[order[k]] - y)) ++k;
+    const std::size_t r = order[k];
+    cv::Vec3b* dst = img.ptr<cv::Vec3b>(l.mt + py) + l.ml;
+    for (int px = 0; px < l.pw; ++px) {
+      const int j = std::min(n - 1, static_cast<int>((px + 0.5) / l.pw * n));
+      const std::size_t idx = r * static_cast<std::size_t>(n) + static_cast<std::size_t>(j);
+      dst[px] = map.valid[idx] == 0 ? cv::Vec3b(160, 160, 160) : sc.colour(map.iunits[idx]);
+    }
+  }
+  cv::rectangle(img, cv::Rect(l.ml - 1, l.mt - 1, l.pw + 2, l.ph + 2), cv::Scalar(0, 0, 0), 1);
+}
+
+/// Axes: width (mm from the left edge) along x, length (m from the head) down y.
+void draw_axes(cv::Mat& img, const MapLayout& l, double width_mm) {
+  const double xstep = nice_step(width_mm, 8);
+  for (double x = 0.0; x <= width_mm + 1e-9; x += xstep) {
+    const int px = l.ml + static_cast<int>(std::lround(x / width_mm * l.pw));
+    cv::line(img, cv::Point(px, l.mt + l.ph), cv::Point(px, l.mt + l.ph + 5), cv::Scalar(0, 0, 0));
+    text(img, fmt(x), cv::Point(px, l.mt + l.ph + 20), 0.45, 1);
+  }
+  text(img, "width (mm from left edge)", cv::Point(l.ml + l.pw / 2, l.mt + l.ph + 45), 0.5, 1);
+  const double ystep = nice_step(l.y1 - l.y0, 10);
+  for (double y = std::ceil(l.y0 / ystep) * ystep; y <= l.y1 + 1e-9; y += ystep) {
+    const int py = l.mt + static_cast<int>(std::lround((y - l.y0) / (l.y1 - l.y0) * l.ph));
+    cv::line(img, cv::Point(l.ml - 5, py), cv::Point(l.ml, py), cv::Scalar(0, 0, 0));
+    text(img, fmt(y), cv::Point(l.ml - 8, py + 5), 0.45, 2);
+  }
+  cv::Mat ylabel(24, 220, CV_8UC3, cv::Scalar(255, 255, 255));
+  text(ylabel, "length (m from head)", cv::Point(110, 17), 0.5, 1);
+  cv::Mat yl_rot;
+  cv::rotate(ylabel, yl_rot, cv::ROTATE_90_COUNTERCLOCKWISE);
+  const int yl_top = std::max(0, l.mt + l.ph / 2 - yl_rot.rows / 2);
+  if (yl_top + yl_rot.rows <= img.rows) yl_rot.copyTo(img(cv::Rect(4, yl_top, yl_rot.cols, yl_rot.rows)));
+}
+
+/// The colour bar in I-units, right of the plot.
+void draw_colour_bar(cv::Mat& img, const MapLayout& l, const ColourScale& sc) {
+  const int bx = l.ml + l.pw + 30, bw = 22;
+  for (int py = 0; py < l.ph; ++py) {
+    const double v = sc.limit - (py + 0.5) / l.ph * (sc.limit - sc.cmin);
+    const cv::Vec3b c = sc.colour(v);
+    cv::line(img, cv::Point(bx, l.mt + py), cv::Point(bx + bw - 1, l.mt + py), cv::Scalar(c[0], c[1], c[2]));
+  }
+  cv::rectangle(img, cv::Rect(bx - 1, l.mt - 1, bw + 2, l.ph + 2), cv::Scalar(0, 0, 0), 1);
+  const double cstep = nice_step(sc.limit - sc.cmin, 8);
+  for (double v = sc.cmin; v <= sc.limit + 1e-9; v += cstep) {
+    const int py = l.mt + static_cast<int>(std::lround((sc.limit - v) / (sc.limit - sc.cmin) * l.ph));
+    cv::line(img, cv::Point(bx + bw, py), cv::Point(bx + bw + 4, py), cv::Scalar(0, 0, 0));
+    text(img, fmt(v), cv::Point(bx + bw + 7, py + 5), 0.45);
+  }
+  text(img, "I-units", cv::Point(bx + bw / 2, l.mt - 10), 0.5, 1);
+}
+
 }  // namespace
 
 bool render_map_png(const FlatnessMap& map, const MapRenderParams& params, const std::string& path,
@@ -298,108 +408,27 @@ bool render_map_png(const FlatnessMap& map, const MapRenderParams& params, const
   if (rows == 0 || n <= 0 || map.iunits.size() != rows * static_cast<std::size_t>(n))
     return set_error(error, path + ": the map is empty");
   try {
-    double lo = 0.0, hi = 0.0;
-    for (std::size_t k = 0; k < map.iunits.size(); ++k) {
-      if (map.valid[k] == 0) continue;
-      lo = std::min(lo, map.iunits[k]);
-      hi = std::max(hi, map.iunits[k]);
-    }
-    const bool signed_scale = lo < 0.0;
-    // Automatic scale: the 99th percentile of |I|, so that a few false points do not wash out the
-    // map; cells beyond it show the end colour, and the title says the scale is clipped.
-    std::vector<double> magnitudes;
-    magnitudes.reserve(map.iunits.size());
-    for (std::size_t k = 0; k < map.iunits.size(); ++k) {
-      if (map.valid[k] != 0) magnitudes.push_back(std::fabs(map.iunits[k]));
-    }
-    double p99 = 0.0;
-    if (!magnitudes.empty()) {
-      auto nth = magnitudes.begin() + static_cast<std::ptrdiff_t>((magnitudes.size() - 1) * 99 / 100);
-      std::nth_element(magnitudes.begin(), nth, magnitudes.end());
-      p99 = *nth;
-    }
-    const double largest = std::max(std::fabs(lo), std::fabs(hi));
-    const double limit = params.limit_iu > 0.0 ? params.limit_iu : nice_ceil(std::max(p99, 1e-3));
-    const bool clipped = largest > limit;
-    const double cmin = signed_scale ? -limit : 0.0;
-
-    // Length axis: from the first start to the last end; each pixel row shows the profile whose
-    // interval centre is nearest (overlapping intervals tile without gaps).
-    double y0 = map.start_m[0], y1 = map.end_m[0];
+    const ColourScale sc = colour_scale(map, params);
+    // Length axis: from the first start to the last end.
+    MapLayout l;
+    l.pw = params.plot_width_px;
+    l.ph = params.plot_height_px;
+    l.y0 = map.start_m[0];
+    l.y1 = map.end_m[0];
     for (std::size_t r = 0; r < rows; ++r) {
-      y0 = std::min(y0, map.start_m[r]);
-      y1 = std::max(y1, map.end_m[r]);
+      l.y0 = std::min(l.y0, map.start_m[r]);
+      l.y1 = std::max(l.y1, map.end_m[r]);
     }
-    if (!(y1 > y0)) y1 = y0 + 1.0;
-    const int pw = params.plot_width_px, ph = params.plot_height_px;
-    const int ml = 80, mr = 130, mt = 50, mb = 60;
-    cv::Mat img(mt + ph + mb, ml + pw + mr, CV_8UC3, cv::Scalar(255, 255, 255));
-    std::vector<double> centre(rows);
-    for (std::size_t r = 0; r < rows; ++r) centre[r] = 0.5 * (map.start_m[r] + map.end_m[r]);
-    std::vector<std::size_t> order(rows);
-    for (std::size_t r = 0; r < rows; ++r) order[r] = r;
-    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return centre[a] < centre[b]; });
-    std::size_t k = 0;
-    for (int py = 0; py < ph; ++py) {
-      const double y = y0 + (py + 0.5) / ph * (y1 - y0);
-      while (k + 1 < rows && std::fabs(centre[order[k + 1]] - y) <= std::fabs(centre[order[k]] - y)) ++k;
-      const std::size_t r = order[k];
-      cv::Vec3b* dst = img.ptr<cv::Vec3b>(mt + py) + ml;
-      for (int px = 0; px < pw; ++px) {
-        const int j = std::min(n - 1, static_cast<int>((px + 0.5) / pw * n));
-        const std::size_t idx = r * static_cast<std::size_t>(n) + static_cast<std::size_t>(j);
-        if (map.valid[idx] == 0) {
-          dst[px] = cv::Vec3b(160, 160, 160);
-        } else {
-          const double v = map.iunits[idx];
-          dst[px] = signed_scale ? diverging(v / limit) : diverging((v - cmin) / limit);
-        }
-      }
-    }
-    cv::rectangle(img, cv::Rect(ml - 1, mt - 1, pw + 2, ph + 2), cv::Scalar(0, 0, 0), 1);
-
-    // Axes: width (mm from the left edge) along x, length (m from the head) down y.
-    const double xstep = nice_step(params.width_mm, 8);
-    for (double x = 0.0; x <= params.width_mm + 1e-9; x += xstep) {
-      const int px = ml + static_cast<int>(std::lround(x / params.width_mm * pw));
-      cv::line(img, cv::Point(px, mt + ph), cv::Point(px, mt + ph + 5), cv::Scalar(0, 0, 0));
-      text(img, fmt(x), cv::Point(px, mt + ph + 20), 0.45, 1);
-    }
-    text(img, "width (mm from left edge)", cv::Point(ml + pw / 2, mt + ph + 45), 0.5, 1);
-    const double ystep = nice_step(y1 - y0, 10);
-    for (double y = std::ceil(y0 / ystep) * ystep; y <= y1 + 1e-9; y += ystep) {
-      const int py = mt + static_cast<int>(std::lround((y - y0) / (y1 - y0) * ph));
-      cv::line(img, cv::Point(ml - 5, py), cv::Point(ml, py), cv::Scalar(0, 0, 0));
-      text(img, fmt(y), cv::Point(ml - 8, py + 5), 0.45, 2);
-    }
-    cv::Mat ylabel(24, 220, CV_8UC3, cv::Scalar(255, 255, 255));
-    text(ylabel, "length (m from head)", cv::Point(110, 17), 0.5, 1);
-    cv::Mat yl_rot;
-    cv::rotate(ylabel, yl_rot, cv::ROTATE_90_COUNTERCLOCKWISE);
-    const int yl_top = std::max(0, mt + ph / 2 - yl_rot.rows / 2);
-    if (yl_top + yl_rot.rows <= img.rows) yl_rot.copyTo(img(cv::Rect(4, yl_top, yl_rot.cols, yl_rot.rows)));
-
-    // Colour bar in I-units.
-    const int bx = ml + pw + 30, bw = 22;
-    for (int py = 0; py < ph; ++py) {
-      const double v = limit - (py + 0.5) / ph * (limit - cmin);
-      const cv::Vec3b c = signed_scale ? diverging(v / limit) : diverging((v - cmin) / limit);
-      cv::line(img, cv::Point(bx, mt + py), cv::Point(bx + bw - 1, mt + py), cv::Scalar(c[0], c[1], c[2]));
-    }
-    cv::rectangle(img, cv::Rect(bx - 1, mt - 1, bw + 2, ph + 2), cv::Scalar(0, 0, 0), 1);
-    const double cstep = nice_step(limit - cmin, 8);
-    for (double v = cmin; v <= limit + 1e-9; v += cstep) {
-      const int py = mt + static_cast<int>(std::lround((limit - v) / (limit - cmin) * ph));
-      cv::line(img, cv::Point(bx + bw, py), cv::Point(bx + bw + 4, py), cv::Scalar(0, 0, 0));
-      text(img, fmt(v), cv::Point(bx + bw + 7, py + 5), 0.45);
-    }
-    text(img, "I-units", cv::Point(bx + bw / 2, mt - 10), 0.5, 1);
-
+    if (!(l.y1 > l.y0)) l.y1 = l.y0 + 1.0;
+    cv::Mat img(l.mt + l.ph + l.mb, l.ml + l.pw + l.mr, CV_8UC3, cv::Scalar(255, 255, 255));
+    draw_cells(img, map, sc, l);
+    draw_axes(img, l, params.width_mm);
+    draw_colour_bar(img, l, sc);
     const std::string title = "Strip " + (map.strip_id.empty() ? std::string("(no id)") : map.strip_id) +
                               ": flatness map, " + std::to_string(rows) + " profiles, " + std::to_string(n) +
-                              " fibres, max " + fmt(std::round(hi * 10.0) / 10.0) + " I-units" +
-                              (clipped ? " (colour scale clipped)" : "");
-    text(img, title, cv::Point(ml, 30), 0.6);
+                              " fibres, max " + fmt(std::round(sc.hi * 10.0) / 10.0) + " I-units" +
+                              (sc.clipped ? " (colour scale clipped)" : "");
+    text(img, title, cv::Point(l.ml, 30), 0.6);
     if (!cv::imwrite(path, img)) return set_error(error, path + ": cannot write the PNG");
   } catch (const cv::Exception& e) {
     return set_error(error, path + ": OpenCV: " + e.what());

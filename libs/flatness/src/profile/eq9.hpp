@@ -198,7 +198,8 @@ struct RowChord {
                                                             const std::uint8_t* vrow) {
   const std::size_t n = e.n;
   const double a = e.a, b = e.b, gap = e.gap, lt = e.lt;
-  const double s = r.s, di = r.di;
+  const double s = r.s, di = r.di, piece_clip = r.piece_clip, piece_far = r.piece_far,
+               piece_rows = r.piece_rows;
   double* excess = e.excess;
   double* fok = e.ok;
   double* interp = e.interp;
@@ -210,9 +211,9 @@ struct RowChord {
     if (vrow[j] == 0) continue;
     const double h = hrow[j] * 1e-3;
     if (have_prev[j] == 0.0) {
-      if (r.piece_clip != 0.0) {
-        if (r.piece_far != 0.0) fok[j] = 0.0;
-        interp[j] += r.piece_rows;
+      if (piece_clip != 0.0) {
+        if (piece_far != 0.0) fok[j] = 0.0;
+        interp[j] += piece_rows;
       }
     } else {
       const double ds = s - prev_s[j];

@@ -22,7 +22,7 @@ namespace flatsight::flatness::profile {
 // only within a few degrees of a crest, where the sample is within `tol` of its neighbours' mean
 // anyway (a 500 I-unit wave of 0.7 m at 20 frames per metre: 1.6 mm). A false point next to a step
 // of the stripe (a weak laser line picked at a secondary peak for a few frames) is still left out
-// at 1.5 (at 3 it was not).
+// at 1.5 (with 3 it would not be).
 constexpr double kGuard = 1.5;
 // How far (rows) to look for a valid neighbour in time: false points come in clusters that lose
 // their neighbours.

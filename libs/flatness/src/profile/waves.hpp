@@ -61,8 +61,9 @@ template <bool kWide>
     t.full_rows += 1.0;
   } else if (kWide) {
     if (!t.all_started) {
-      t.all_started = true;
-      for (std::size_t j = 0; j < n; ++j) t.all_started = t.all_started && (vrow[j] != 0 || cnt[j] > 0.0);
+      bool started = true;
+      for (std::size_t j = 0; j < n; ++j) started = started && (vrow[j] != 0 || cnt[j] > 0.0);
+      t.all_started = started;
     }
     double* valid_row = t.valid_row;
     for (std::size_t j = 0; j < n; ++j) valid_row[j] = vrow[j] != 0 ? 1.0 : 0.0;
@@ -82,9 +83,9 @@ template <bool kWide>
       cnt[j] = c + v;
     }
   } else {
-    t.all_started = true;
+    bool started = true;
     for (std::size_t j = 0; j < n; ++j) {
-      t.all_started = t.all_started && (vrow[j] != 0 || cnt[j] > 0.0);
+      started = started && (vrow[j] != 0 || cnt[j] > 0.0);
       if (vrow[j] == 0) continue;
       if (cnt[j] == 0.0) h0[j] = hrow[j];
       const double d = hrow[j] - h0[j];
@@ -92,6 +93,7 @@ template <bool kWide>
       sh2[j] += d * d;
       cnt[j] += 1.0;
     }
+    t.all_started = started;
   }
 }
 

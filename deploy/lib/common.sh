@@ -7,7 +7,7 @@ FLATSIGHT_BUILD=${FLATSIGHT_BUILD:-$FLATSIGHT_ROOT/build}
 # Debian packages the build, the tests and the demo need.
 FLATSIGHT_PACKAGES=(
   cmake g++ make pkg-config rsync
-  libfastrtps-dev fastddsgen fastdds-tools
+  libfastrtps-dev fastddsgen fastdds-tools cyclonedds-dev cyclonedds-tools
   libopencv-dev libeigen3-dev libmodbus-dev zlib1g-dev catch2
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libbenchmark-dev
   libaravis-dev libusb-1.0-0-dev aravis-tools

@@ -27,3 +27,47 @@ add_dependencies(system_chain_services flatsight flatsight-acquisition flatsight
 flatsight_add_test(NAME system_hmi_bridge SOURCES hmi_bridge_test.cpp
   LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 600)
 add_dependencies(system_hmi_bridge flatsight-hmi-bridge)
+
+# Interoperability with another vendor's DDS: a peer on Eclipse Cyclone DDS's C API, its types
+# compiled from the project's IDL by Cyclone's idlc at build time into this build directory.
+find_package(CycloneDDS QUIET)
+find_program(FLATSIGHT_CYCLONE_IDLC idlc)
+if(CycloneDDS_FOUND AND FLATSIGHT_CYCLONE_IDLC)
+  enable_language(C)
+  idlc_generate(TARGET flatsight_cyclone_idl FILES
+    ${PROJECT_SOURCE_DIR}/idl/Frame.idl
+    ${PROJECT_SOURCE_DIR}/idl/SpeedSample.idl
+    ${PROJECT_SOURCE_DIR}/idl/StripProfile.idl
+    ${PROJECT_SOURCE_DIR}/idl/FlatnessProfile.idl
+    ${PROJECT_SOURCE_DIR}/idl/StripEvent.idl
+    ${PROJECT_SOURCE_DIR}/idl/Recorder.idl
+    ${PROJECT_SOURCE_DIR}/idl/StripData.idl
+    ${PROJECT_SOURCE_DIR}/idl/Health.idl)
+  add_executable(cyclone_peer peers/cyclone_peer.c)
+  target_link_libraries(cyclone_peer PRIVATE flatsight_cyclone_idl CycloneDDS::ddsc)
+  target_compile_options(cyclone_peer PRIVATE -Wall -Wextra)
+  if(FLATSIGHT_WERROR)
+    target_compile_options(cyclone_peer PRIVATE -Werror)
+  endif()
+  set_target_properties(cyclone_peer PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
+    RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+
+  flatsight_add_test(NAME system_cyclone_interop SOURCES cyclone_interop_test.cpp
+    LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 300)
+  target_compile_definitions(system_cyclone_interop PRIVATE
+    CYCLONE_PEER="$<TARGET_FILE:cyclone_peer>" DDS_PEER="$<TARGET_FILE:dds_peer>")
+  add_dependencies(system_cyclone_interop cyclone_peer dds_peer flatsight
+    flatsight-acquisition flatsight-extraction flatsight-integration)
+  # Fast DDS's own dynamic type discovery, each in a process where no flatsight type is registered
+  # yet (Fast DDS keeps discovered types process-wide): from the TypeObject alone (incomplete for
+  # types with an enumeration: expected to fail until Fast DDS fixes it), and through TypeLookup
+  # with FLATSIGHT_DDS_TYPE_INFORMATION=1.
+  foreach(check type_object type_lookup)
+    add_test(NAME system_fastdds_${check} COMMAND system_cyclone_interop "[.${check}]")
+    set_tests_properties(system_fastdds_${check} PROPERTIES TIMEOUT 120 LABELS system
+      ENVIRONMENT "FLATSIGHT_BIN_DIR=${CMAKE_BINARY_DIR}/bin;FLATSIGHT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  endforeach()
+else()
+  message(STATUS "Cyclone DDS not found (Debian packages cyclonedds-dev and cyclonedds-tools): "
+                 "the interoperability test system_cyclone_interop is skipped")
+endif()

@@ -29,8 +29,7 @@ struct EchoOptions {
 };
 
 template <typename PubSubT>
-int echo(dds::Participant& participant, const EchoOptions& options) {
-  dds::TerminationSignals signals;
+int echo(dds::Participant& participant, const EchoOptions& options, dds::TerminationSignals& signals) {
   dds::Reader<PubSubT> reader(participant, options.topic, 256);
   long printed = 0;
   const auto start = std::chrono::steady_clock::now();
@@ -72,21 +71,24 @@ void add_echo_verb(CLI::App& app, int& exit_code) {
       ->check(CLI::PositiveNumber);
   add_dds_options(*verb, options->dds);
   verb->callback([options, &exit_code] {
+    // Before the participant: its threads must inherit the blocked SIGINT/SIGTERM, or a signal
+    // lands in one of them and kills the process instead of ending the loop.
+    dds::TerminationSignals signals;
     auto participant = join(options->dds, "flatsight-echo");
     if (!participant) {
       exit_code = 1;
       return;
     }
     const std::string& t = options->topic;
-    if (t == dds::kFramesTopic) exit_code = echo<dds::FrameTypeSupport>(*participant, *options);
-    else if (t == dds::kSpeedTopic) exit_code = echo<idl::SpeedSamplePubSubType>(*participant, *options);
-    else if (t == dds::kStripProfilesTopic) exit_code = echo<idl::StripProfilePubSubType>(*participant, *options);
-    else if (t == dds::kFlatnessProfilesTopic) exit_code = echo<idl::FlatnessProfilePubSubType>(*participant, *options);
-    else if (t == dds::kStripEventsTopic) exit_code = echo<idl::StripEventPubSubType>(*participant, *options);
-    else if (t == dds::kRecorderCommandTopic) exit_code = echo<idl::RecorderCommandPubSubType>(*participant, *options);
-    else if (t == dds::kRecorderStatusTopic) exit_code = echo<idl::RecorderStatusPubSubType>(*participant, *options);
-    else if (t == dds::kStripDataTopic) exit_code = echo<idl::StripDataPubSubType>(*participant, *options);
-    else if (t == dds::kHealthTopic) exit_code = echo<idl::HealthPubSubType>(*participant, *options);
+    if (t == dds::kFramesTopic) exit_code = echo<dds::FrameTypeSupport>(*participant, *options, signals);
+    else if (t == dds::kSpeedTopic) exit_code = echo<idl::SpeedSamplePubSubType>(*participant, *options, signals);
+    else if (t == dds::kStripProfilesTopic) exit_code = echo<idl::StripProfilePubSubType>(*participant, *options, signals);
+    else if (t == dds::kFlatnessProfilesTopic) exit_code = echo<idl::FlatnessProfilePubSubType>(*participant, *options, signals);
+    else if (t == dds::kStripEventsTopic) exit_code = echo<idl::StripEventPubSubType>(*participant, *options, signals);
+    else if (t == dds::kRecorderCommandTopic) exit_code = echo<idl::RecorderCommandPubSubType>(*participant, *options, signals);
+    else if (t == dds::kRecorderStatusTopic) exit_code = echo<idl::RecorderStatusPubSubType>(*participant, *options, signals);
+    else if (t == dds::kStripDataTopic) exit_code = echo<idl::StripDataPubSubType>(*participant, *options, signals);
+    else if (t == dds::kHealthTopic) exit_code = echo<idl::HealthPubSubType>(*participant, *options, signals);
     else {
       std::fprintf(stderr, "flatsight echo: unknown topic '%s' (see flatsight echo --help)\n", t.c_str());
       exit_code = 2;

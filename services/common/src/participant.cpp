@@ -101,6 +101,13 @@ std::unique_ptr<Participant> Participant::create(const ParticipantOptions& optio
     }
   }
   qos.name(options.name);
+  if (self->type_information_) {
+    // The TypeInformation is only hashes: a tool resolves the types it names through the TypeLookup
+    // service, which must then answer here. (Fast DDS 2.9 builds a type with an enumeration member
+    // incompletely from the TypeObject alone: docs/topics.md.)
+    qos.wire_protocol().builtin.typelookup_config.use_server = true;
+    qos.wire_protocol().builtin.typelookup_config.use_client = true;
+  }
   self->participant_ = factory->create_participant(
       domain, qos, options.listener,
       options.listener != nullptr ? StatusMask::all() : StatusMask::none());

@@ -453,11 +453,7 @@ void FlatnessIntegrator::complete_intervals(bool strip_end) noexcept {
     // The interval's end inside a loss of every fibre (rows fed while the strip is away): wait
     // for valid data past it (then the loss is bridged like any other) or for the strip's end
     // (then it is the strip's tail).
-    auto any_valid = [&](std::size_t row) {
-      return std::any_of(valid_.begin() + static_cast<std::ptrdiff_t>(row * n),
-                         valid_.begin() + static_cast<std::ptrdiff_t>((row + 1) * n),
-                         [](std::uint8_t x) { return x != 0; });
-    };
+    auto any_valid = [&](std::size_t row) { return profile::row_has_data(&valid_[row * n], n); };
     bool tail = false;
     if (!any_valid(hi)) {
       std::size_t k = hi;

@@ -21,7 +21,7 @@ inline std::size_t first_row_with_data(const FrameWindow& w, bool at_start) {
   const std::uint8_t* v = w.valid.data();
   for (std::size_t k = 0; k < f; ++k) {
     const std::size_t i = at_start ? k : f - 1 - k;
-    if (std::any_of(v + i * n, v + (i + 1) * n, [](std::uint8_t c) { return c != 0; })) return i;
+    if (row_has_data(v + i * n, n)) return i;
   }
   return f;
 }

@@ -50,6 +50,11 @@ inline double material_lag_m(const double* heights_mm, const std::uint8_t* valid
   return lag;
 }
 
+/// Whether a row of n validity flags has a valid sample.
+inline bool row_has_data(const std::uint8_t* row, std::size_t n) {
+  return std::any_of(row, row + n, [](std::uint8_t c) { return c != 0; });
+}
+
 /// The rows of the window inside [a, b]: [begin, end) (rows are sorted by s).
 struct RowRange {
   std::size_t begin = 0, end = 0;

@@ -85,7 +85,7 @@ const AtomBasis& atom_basis(std::size_t n) {
   if (basis.n == n) return basis;
   std::vector<double> full(kAtoms * n, 0.0);  // kAtoms x n
   for (std::size_t j = 0; j < n; ++j) {
-    const double u = (2.0 * static_cast<double>(j) + 1.0) / static_cast<double>(n) - 1.0;
+    const double u = normalised_width(j, n);
     for (std::size_t a = 0; a < kShapeAtoms; ++a) full[a * n + j] = atom_value(kAtomTable[a], u);
     full[kUp * n + j] = 1.0;
     full[kDown * n + j] = -1.0;

@@ -40,7 +40,7 @@ const LegendreBasis& legendre_basis(std::size_t n) {
   if (basis.n == n) return basis;
   basis.values.assign(static_cast<std::size_t>(kMaxDegree + 1) * n, 0.0);
   for (std::size_t j = 0; j < n; ++j) {
-    const double u = (2.0 * static_cast<double>(j) + 1.0) / static_cast<double>(n) - 1.0;
+    const double u = normalised_width(j, n);
     for (int k = 0; k <= kMaxDegree; ++k) basis.values[static_cast<std::size_t>(k) * n + j] = legendre(k, u);
   }
   for (std::size_t r = 0; r <= kMaxDegree; ++r)

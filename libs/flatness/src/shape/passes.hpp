@@ -42,6 +42,11 @@ constexpr std::size_t kShapeAtoms = kAtomTable.size();
 /// given, else with -1 the free offset of a profile relative to a reference fibre).
 constexpr std::size_t kUp = kShapeAtoms, kDown = kShapeAtoms + 1, kAtoms = kShapeAtoms + 2;
 
+/// The normalised width of fibre j of n, u_j = (2 j + 1) / n - 1 (-1 is the left edge).
+inline double normalised_width(std::size_t j, std::size_t n) {
+  return (2.0 * static_cast<double>(j) + 1.0) / static_cast<double>(n) - 1.0;
+}
+
 /// Atom `a` at normalised width u.
 double atom_value(const Atom& a, double u);
 

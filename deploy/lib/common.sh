@@ -35,8 +35,10 @@ install_missing_packages() {
   apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 }
 
+# The demo and the tests configure alike (warnings as errors, as CI), so that running one after the
+# other builds nothing twice. FLATSIGHT_WERROR=OFF in the environment turns that off for both.
 configure_and_build() {
-  local werror=${1:-OFF}
+  local werror=${FLATSIGHT_WERROR:-ON}
   log "configuring in $FLATSIGHT_BUILD"
   # The log goes into the build directory: nothing is left in the checkout.
   mkdir -p "$FLATSIGHT_BUILD"

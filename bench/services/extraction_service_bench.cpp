@@ -31,6 +31,7 @@
 #include <flatsight/idl/HealthPubSubTypes.h>
 #include <flatsight/idl/StripProfilePubSubTypes.h>
 
+#include "service_bench_support.hpp"
 #include "flatsight/acquisition/frame_mapping.hpp"
 #include "flatsight/common/clock.hpp"
 #include "flatsight/common/latency_stats.hpp"
@@ -45,6 +46,10 @@
 namespace {
 
 namespace fs = flatsight;
+using fs::bench::counter;
+using fs::bench::load_average;
+using fs::bench::percentiles;
+using fs::bench::read_text;
 using nlohmann::json;
 
 struct Options {
@@ -61,35 +66,6 @@ struct Options {
   std::string work_dir;
   int rt_priority = 0;
 };
-
-std::string read_text(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-json load_average() {
-  double a = 0, b = 0, c = 0;
-  std::istringstream(read_text("/proc/loadavg")) >> a >> b >> c;
-  return json::array({a, b, c});
-}
-
-std::uint64_t counter(const fs::idl::Health& h, const std::string& name) {
-  for (std::size_t i = 0; i < h.counter_names().size(); ++i) {
-    if (h.counter_names()[i].to_string() == name) return h.counter_values()[i];
-  }
-  return 0;
-}
-
-json percentiles(std::vector<double> v) {
-  if (v.empty()) return json{{"count", 0}};
-  const double max = *std::max_element(v.begin(), v.end());
-  return {{"count", v.size()},
-          {"p50", fs::common::percentile(v, 50)},
-          {"p99", fs::common::percentile(v, 99)},
-          {"max", max}};
-}
 
 std::vector<std::uint64_t> first_of(const std::vector<std::uint64_t>& v, std::size_t n) {
   return {v.begin(), v.begin() + static_cast<std::ptrdiff_t>(std::min(v.size(), n))};

@@ -50,6 +50,7 @@
 #include <flatsight/idl/FlatnessProfilePubSubTypes.h>
 #include <flatsight/idl/HealthPubSubTypes.h>
 
+#include "service_bench_support.hpp"
 #include "flatsight/common/clock.hpp"
 #include "flatsight/common/latency_stats.hpp"
 #include "flatsight/dds/endpoints.hpp"
@@ -61,6 +62,10 @@
 namespace {
 
 namespace fs = flatsight;
+using fs::bench::counter;
+using fs::bench::load_average;
+using fs::bench::percentiles;
+using fs::bench::read_text;
 using nlohmann::json;
 
 constexpr int kMaxReadRegisters = 125;  // Modbus: read holding registers, at most 125 per request
@@ -85,19 +90,6 @@ struct Options {
   int rt_priority = 0;
 };
 
-std::string read_text(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-json load_average() {
-  double a = 0, b = 0, c = 0;
-  std::istringstream(read_text("/proc/loadavg")) >> a >> b >> c;
-  return json::array({a, b, c});
-}
-
 /// Busy and total jiffies of all CPUs (/proc/stat), for the machine's load during a phase.
 std::pair<double, double> cpu_jiffies() {
   std::istringstream in(read_text("/proc/stat"));
@@ -108,23 +100,7 @@ std::pair<double, double> cpu_jiffies() {
   return {busy, busy + idle + iowait};
 }
 
-json percentiles(std::vector<double> v) {
-  if (v.empty()) return json{{"count", 0}};
-  const double max = *std::max_element(v.begin(), v.end());
-  return {{"count", v.size()},
-          {"p50", fs::common::percentile(v, 50)},
-          {"p99", fs::common::percentile(v, 99)},
-          {"max", max}};
-}
-
 double elapsed_us(std::int64_t from_ns, std::int64_t to_ns) { return static_cast<double>(to_ns - from_ns) / 1000.0; }
-
-std::uint64_t counter(const fs::idl::Health& h, const std::string& name) {
-  for (std::size_t i = 0; i < h.counter_names().size(); ++i) {
-    if (h.counter_names()[i].to_string() == name) return h.counter_values()[i];
-  }
-  return 0;
-}
 
 // ---------------------------------------------------------------------------------------------
 // The profiles: everything follows from the interval number, so that a reader can tell from the

@@ -1,0 +1,52 @@
+#pragma once
+// What the end-to-end service benchmarks share: the machine's load, the health counters of a
+// service, percentiles for the JSON report.
+
+#include <algorithm>
+#include <cstdint>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include <flatsight/idl/Health.h>
+
+#include "flatsight/common/latency_stats.hpp"
+
+namespace flatsight::bench {
+
+inline std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+/// /proc/loadavg's 1, 5 and 15 minute load averages.
+inline nlohmann::json load_average() {
+  double a = 0, b = 0, c = 0;
+  std::istringstream(read_text("/proc/loadavg")) >> a >> b >> c;
+  return nlohmann::json::array({a, b, c});
+}
+
+/// The health counter `name` of a report, 0 when absent.
+inline std::uint64_t counter(const idl::Health& h, const std::string& name) {
+  for (std::size_t i = 0; i < h.counter_names().size(); ++i) {
+    if (h.counter_names()[i].to_string() == name) return h.counter_values()[i];
+  }
+  return 0;
+}
+
+/// {count, p50, p99, max} of `v` (nearest rank, as the services' own statistics).
+inline nlohmann::json percentiles(std::vector<double> v) {
+  if (v.empty()) return nlohmann::json{{"count", 0}};
+  const double max = *std::max_element(v.begin(), v.end());
+  return {{"count", v.size()},
+          {"p50", common::percentile(v, 50)},
+          {"p99", common::percentile(v, 99)},
+          {"max", max}};
+}
+
+}  // namespace flatsight::bench

@@ -171,6 +171,25 @@ void check_block(const json& b, const fs::idl::FlatnessProfile& p) {
   CHECK(b["quality_flags"] == p.quality_flags());
 }
 
+/// The profile blocks a PLC peer printed, by interval.
+std::map<int, json> blocks_by_interval(const std::vector<json>& lines) {
+  std::map<int, json> seen;
+  for (const auto& l : lines) {
+    if (l.contains("interval")) seen[l["interval"].get<int>()] = l;
+  }
+  return seen;
+}
+
+/// Every profile sent was read whole by the PLC, and equals its block.
+void check_all_seen(std::map<int, json>& seen, const std::vector<fs::idl::FlatnessProfile>& sent) {
+  CHECK(seen.size() == sent.size());
+  for (const auto& s : sent) {
+    INFO("interval " << s.interval());
+    REQUIRE(seen.count(static_cast<int>(s.interval())) == 1);
+    check_block(seen[static_cast<int>(s.interval())], s);
+  }
+}
+
 struct Dds {
   Dds() {
     setenv("FLATSIGHT_DOMAIN", std::to_string(fs::testing::test_domain()).c_str(), 1);
@@ -255,16 +274,8 @@ TEST_CASE("a PLC polling the bridge reads each profile whole, its status bits, a
   const json summary = lines.back()["summary"];
   CHECK(summary["torn"] == 0);
   CHECK(summary["failures"] == 0);
-  std::map<int, json> seen;
-  for (const auto& l : lines) {
-    if (l.contains("interval")) seen[l["interval"].get<int>()] = l;
-  }
-  CHECK(seen.size() == sent.size());
-  for (const auto& s : sent) {
-    INFO("interval " << s.interval());
-    REQUIRE(seen.count(static_cast<int>(s.interval())) == 1);
-    check_block(seen[static_cast<int>(s.interval())], s);
-  }
+  std::map<int, json> seen = blocks_by_interval(lines);
+  check_all_seen(seen, sent);
   // No profile for longer than the bound (max(2 x 0.1 s, stale_min_s 1 s)): stale, not valid.
   CHECK(eventually(3.0, [&] { return bit(status_of(port), 2); }));
   CHECK_FALSE(bit(status_of(port), 1));
@@ -466,10 +477,7 @@ TEST_CASE("as a client the bridge writes each profile into the PLC's registers w
   plc_server->signal(SIGTERM);
   REQUIRE(plc_server->wait(10) == 0);
   auto lines = json_lines(plc_server->out());
-  std::map<int, json> seen;
-  for (const auto& l : lines) {
-    if (l.contains("interval")) seen[l["interval"].get<int>()] = l;
-  }
+  std::map<int, json> seen = blocks_by_interval(lines);
   // The PLC gets the latest profile: one superseded while a write was under way is skipped (and
   // counted, below). Every block that landed is one whole profile; the last one always lands.
   CHECK(seen.size() >= 15);
@@ -573,16 +581,8 @@ TEST_CASE("as an RTU master on a serial line the bridge writes each profile into
   plc_server.signal(SIGTERM);
   REQUIRE(plc_server.wait(10) == 0);
   const auto lines = json_lines(plc_server.out());
-  std::map<int, json> seen;
-  for (const auto& l : lines) {
-    if (l.contains("interval")) seen[l["interval"].get<int>()] = l;
-  }
-  CHECK(seen.size() == sent.size());
-  for (const auto& s : sent) {
-    INFO("interval " << s.interval());
-    REQUIRE(seen.count(static_cast<int>(s.interval())) == 1);
-    check_block(seen[static_cast<int>(s.interval())], s);
-  }
+  std::map<int, json> seen = blocks_by_interval(lines);
+  check_all_seen(seen, sent);
   CHECK(lines.back()["summary"]["torn"] == 0);
   bridge.signal(SIGTERM);
   CHECK(bridge.wait(20) == 0);
@@ -643,10 +643,7 @@ TEST_CASE("under the live chain a PLC names the strip and reads every flatness p
   const auto lines = json_lines(poller.out());
   REQUIRE(!lines.empty());
   CHECK(lines.back()["summary"]["torn"] == 0);
-  std::map<int, json> seen;
-  for (const auto& l : lines) {
-    if (l.contains("interval")) seen[l["interval"].get<int>()] = l;
-  }
+  std::map<int, json> seen = blocks_by_interval(lines);
   REQUIRE(published.size() >= 2);
   CHECK(seen.size() == published.size());
   for (const auto& s : published) {

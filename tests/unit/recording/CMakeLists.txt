@@ -1,0 +1,3 @@
+flatsight_add_test(NAME unit_recording_mcap SOURCES mcap_test.cpp LIBS flatsight::recording)
+flatsight_add_test(NAME unit_recording_damage SOURCES damage_test.cpp LIBS flatsight::recording
+  TIMEOUT 600)

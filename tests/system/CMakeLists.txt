@@ -71,3 +71,14 @@ else()
   message(STATUS "Cyclone DDS not found (Debian packages cyclonedds-dev and cyclonedds-tools): "
                  "the interoperability test system_cyclone_interop is skipped")
 endif()
+
+# MCAP files from libs/recording read by the MCAP TypeScript library (npm @mcap/core, run by
+# Debian's node), installed at test time into the build tree; skipped without npm or network.
+add_executable(mcap_sample mcap_sample.cpp)
+target_link_libraries(mcap_sample PRIVATE flatsight::recording)
+flatsight_set_warnings(mcap_sample)
+set_target_properties(mcap_sample PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+add_test(NAME system_mcap_npm_check
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_npm_check.sh $<TARGET_FILE:mcap_sample>
+          ${CMAKE_CURRENT_SOURCE_DIR}/mcap_npm_check.mjs ${CMAKE_BINARY_DIR}/tests/mcap_npm)
+set_tests_properties(system_mcap_npm_check PROPERTIES TIMEOUT 400 LABELS system SKIP_RETURN_CODE 77)

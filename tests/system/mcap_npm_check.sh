@@ -1,0 +1,50 @@
+#!/bin/sh
+# Cross-check of McapWriter with a reader nobody here wrote: the MCAP TypeScript library from npm.
+# usage: mcap_npm_check.sh MCAP_SAMPLE CHECKER_MJS CACHE_DIR
+# Exit 77 (skipped) when npm, node or the registry is unavailable.
+set -u
+sample=${1:?usage}; checker=${2:?usage}; cache=${3:?usage}
+node=/usr/bin/node
+if [ ! -x "$node" ]; then echo "SKIP: Debian's nodejs ($node) is not installed"; exit 77; fi
+if ! command -v npm >/dev/null 2>&1; then echo "SKIP: npm is not installed"; exit 77; fi
+mkdir -p "$cache" || exit 1
+if [ ! -d "$cache/node_modules/@mcap/core" ] || [ ! -d "$cache/node_modules/@mcap/nodejs" ]; then
+  if ! (cd "$cache" && timeout 300 npm install --no-audit --no-fund --no-save \
+        @mcap/core @mcap/nodejs >npm-install.log 2>&1); then
+    echo "SKIP: npm install @mcap/core @mcap/nodejs failed (no network?); see $cache/npm-install.log"
+    tail -5 "$cache/npm-install.log"
+    exit 77
+  fi
+fi
+echo "@mcap/core $(sed -n 's/.*"version": *"\([^"]*\)".*/\1/p' "$cache/node_modules/@mcap/core/package.json" | head -1)"
+# The checker runs from the cache so that its imports resolve to the packages installed there.
+cp "$checker" "$cache/mcap_npm_check.mjs" || exit 1
+file="$cache/sample.mcap"
+"$sample" write "$file" || { echo "FAIL: McapWriter could not write $file"; exit 1; }
+ours=$("$sample" summary "$file") || { echo "FAIL: McapReader rejects $file: $ours"; exit 1; }
+theirs=$("$node" "$cache/mcap_npm_check.mjs" "$file") || { echo "FAIL: @mcap/core: $theirs"; exit 1; }
+echo "McapReader: $ours"
+echo "@mcap/core: $theirs"
+"$node" -e '
+const util = require("node:util");
+const a = JSON.parse(process.argv[1]), b = JSON.parse(process.argv[2]);
+if (!util.isDeepStrictEqual(a, b)) { console.log("FAIL: the two readers disagree"); process.exit(1); }
+if (!a.read_all || !a.crc_validated || a.message_count === 0) { console.log("FAIL: not read whole"); process.exit(1); }
+console.log("PASS: both readers agree on " + a.message_count + " messages on " + a.channels.length + " channels");
+' "$ours" "$theirs"
+[ $? -eq 0 ] || exit 1
+# The checker's CRC validation is live: a byte flipped inside the first chunk must be refused.
+"$node" -e '
+const fs = require("node:fs");
+const b = fs.readFileSync(process.argv[1]);
+b[100000] ^= 1;  // inside the first chunk of the sample (its chunks are 256 KiB)
+fs.writeFileSync(process.argv[2], b);
+' "$file" "$cache/flipped.mcap"
+if flipped=$("$node" "$cache/mcap_npm_check.mjs" "$cache/flipped.mcap"); then
+  echo "FAIL: @mcap/core accepted a file with a flipped byte: $flipped"; exit 1
+fi
+echo "@mcap/core on a flipped byte: $flipped"
+case "$flipped" in *CRC*) ;; *) echo "FAIL: the refusal does not name a CRC"; exit 1 ;; esac
+"$sample" summary "$cache/flipped.mcap" >/dev/null 2>"$cache/flipped.err" && { echo "FAIL: McapReader accepted the flipped byte"; exit 1; }
+echo "McapReader on a flipped byte: $(cat "$cache/flipped.err")"
+echo "PASS"

@@ -113,12 +113,16 @@ struct McapReader::State {
   }
 
   // Defines a schema or channel met at `offset`; false (with status set) if inconsistent.
+  // Two definitions of one id must be identical (spec); a schema with id 0 is ignored (spec).
   bool define_schema(McapSchema s, std::uint64_t offset) {
-    if (s.id == 0) {
-      fail(McapError::malformed, offset, "Schema record with the reserved id 0");
+    if (s.id == 0) return true;
+    const auto [it, added] = schemas.try_emplace(s.id, s);
+    if (!added && (it->second.name != s.name || it->second.encoding != s.encoding ||
+                   it->second.data != s.data)) {
+      fail(McapError::malformed, offset,
+           "schema " + std::to_string(s.id) + " is defined again, differently");
       return false;
     }
-    schemas.try_emplace(s.id, std::move(s));
     return true;
   }
   bool define_channel(McapChannel c, std::uint64_t offset) {
@@ -128,7 +132,14 @@ struct McapReader::State {
                ", not defined before it");
       return false;
     }
-    channels.try_emplace(c.id, std::move(c));
+    const auto [it, added] = channels.try_emplace(c.id, c);
+    if (!added && (it->second.schema_id != c.schema_id || it->second.topic != c.topic ||
+                   it->second.message_encoding != c.message_encoding ||
+                   it->second.metadata != c.metadata)) {
+      fail(McapError::malformed, offset,
+           "channel " + std::to_string(c.id) + " is defined again, differently");
+      return false;
+    }
     return true;
   }
 
@@ -404,12 +415,18 @@ struct McapReader::State {
                         "summary CRC mismatch (stored " + mcap::hex32(stored) + ", computed " +
                             mcap::hex32(summary_crc) + ")");
           if (statistics) {
-            if (statistics->message_count != counts.message_count ||
-                statistics->channel_message_counts != counts.channel_message_counts)
+            // An empty per-channel map means "not available"; channels listed with 0 are fine.
+            std::map<std::uint16_t, std::uint64_t> listed;
+            for (const auto& [channel, n] : statistics->channel_message_counts)
+              if (n != 0) listed[channel] = n;
+            if (statistics->message_count != counts.message_count)
               return fail(McapError::malformed, pos,
                           "Statistics count " + std::to_string(statistics->message_count) +
                               " messages, the data section holds " +
-                              std::to_string(counts.message_count) + " (or per channel differ)");
+                              std::to_string(counts.message_count));
+            if (!statistics->channel_message_counts.empty() && listed != counts.channel_message_counts)
+              return fail(McapError::malformed, pos,
+                          "Statistics' messages per channel differ from the data section's");
             if (statistics->chunk_count != counts.chunk_count)
               return fail(McapError::malformed, pos,
                           "Statistics count " + std::to_string(statistics->chunk_count) +

@@ -5,7 +5,8 @@
 /// open() reads the whole file once, sequentially, and checks: the magic at both ends and the
 /// major version (0); that every record's length lies within the file and its fields within the
 /// record; that the Header comes first; that every message's channel and every channel's schema
-/// was defined before it; every Chunk's CRC32 (when nonzero) and size; the data section CRC in
+/// was defined before it, and every id defined again is defined identically (a Schema with the
+/// reserved id 0 is ignored, as the spec asks); every Chunk's CRC32 (when nonzero) and size; the data section CRC in
 /// DataEnd (when nonzero); the summary CRC in the Footer (when nonzero); the Footer's offsets;
 /// and that the Statistics (if any) agree with the messages and chunks found.
 ///

@@ -181,9 +181,8 @@ struct McapReader::State {
       }
     }
     const std::uint64_t records_offset = offset + mcap::kRecordPrefix + records_at;
-    // Parse into copies first, so that a chunk that fails leaves nothing behind.
-    auto saved_schemas = schemas;
-    auto saved_channels = channels;
+    // A chunk that fails leaves nothing behind: what it defined and counted is undone.
+    std::vector<std::uint16_t> new_schemas, new_channels;
     auto saved_counts = counts;
     Decoder r(records);
     bool good = true;
@@ -200,12 +199,26 @@ struct McapReader::State {
       }
       if (op == mcap::kSchema) {
         McapSchema s;
-        good = parse_schema(body, s) ? define_schema(std::move(s), at)
-                                     : (fail(McapError::malformed, at, "Schema fields overrun the record"), false);
+        if (!parse_schema(body, s)) {
+          fail(McapError::malformed, at, "Schema fields overrun the record");
+          good = false;
+        } else {
+          const bool known = schemas.count(s.id) != 0;
+          const std::uint16_t id = s.id;
+          good = define_schema(std::move(s), at);
+          if (good && !known && schemas.count(id)) new_schemas.push_back(id);
+        }
       } else if (op == mcap::kChannel) {
         McapChannel c;
-        good = parse_channel(body, c) ? define_channel(std::move(c), at)
-                                      : (fail(McapError::malformed, at, "Channel fields overrun the record"), false);
+        if (!parse_channel(body, c)) {
+          fail(McapError::malformed, at, "Channel fields overrun the record");
+          good = false;
+        } else {
+          const bool known = channels.count(c.id) != 0;
+          const std::uint16_t id = c.id;
+          good = define_channel(std::move(c), at);
+          if (good && !known) new_channels.push_back(id);
+        }
       } else if (op == mcap::kMessage) {
         MessageFields m;
         if (!parse_message(body, m)) {
@@ -227,8 +240,8 @@ struct McapReader::State {
       }
     }
     if (!good) {
-      schemas = std::move(saved_schemas);
-      channels = std::move(saved_channels);
+      for (const auto id : new_schemas) schemas.erase(id);
+      for (const auto id : new_channels) channels.erase(id);
       counts = std::move(saved_counts);
       return false;
     }

@@ -1,6 +1,8 @@
 // Files built byte by byte here, as the MCAP spec draws them, for what McapWriter never writes.
 #include <catch2/catch.hpp>
 
+#include <zlib.h>
+
 #include <array>
 #include <string>
 
@@ -168,4 +170,38 @@ TEST_CASE("a record longer than the file is truncation, at the record's offset",
   CHECK(st.error == McapError::truncated);
   CHECK(st.offset == at);
   CHECK(st.message.find("extends past the end of the file") != std::string::npos);
+}
+
+TEST_CASE("schemas and channels defined inside a chunk count only if the chunk is valid",
+          "[recording]") {
+  for (const bool good_crc : {true, false}) {
+    Bytes records(true);
+    records.schema(1, "A");
+    records.channel(1, 1, "inside");
+    records.message(1, 0, "in a chunk");
+    const auto crc = static_cast<std::uint32_t>(::crc32(0, records.v.data(), static_cast<uInt>(records.v.size())));
+    Bytes b;
+    b.header();
+    b.record(0x06, [&](Bytes& c) {
+      c.le(100, 8); c.le(100, 8); c.le(records.v.size(), 8); c.le(good_crc ? crc : crc ^ 1u, 4);
+      c.str(""); c.le(records.v.size(), 8);
+      c.v.insert(c.v.end(), records.v.begin(), records.v.end());
+    });
+    b.footer_and_magic();
+    McapReader r;
+    const McapStatus st = open_bytes(r, b, "handmade_chunk.mcap");
+    INFO(st.message);
+    if (good_crc) {
+      REQUIRE(st.ok());
+      CHECK(r.channels().at(1).topic == "inside");
+      CHECK(r.schemas().at(1).name == "A");
+      CHECK(read_all(r) == std::vector<Msg>{Msg{1, 0, 100, 90, bytes_of("in a chunk")}});
+    } else {
+      CHECK(st.error == McapError::crc_mismatch);
+      CHECK(r.channels().empty());
+      CHECK(r.schemas().empty());
+      CHECK(r.counts().message_count == 0);
+      CHECK(read_all(r).empty());
+    }
+  }
 }

@@ -47,4 +47,22 @@ echo "@mcap/core on a flipped byte: $flipped"
 case "$flipped" in *CRC*) ;; *) echo "FAIL: the refusal does not name a CRC"; exit 1 ;; esac
 "$sample" summary "$cache/flipped.mcap" >/dev/null 2>"$cache/flipped.err" && { echo "FAIL: McapReader accepted the flipped byte"; exit 1; }
 echo "McapReader on a flipped byte: $(cat "$cache/flipped.err")"
+# A file cut short (a writer that crashed) is refused by @mcap/core (no Footer); once recovered,
+# both readers read it whole and agree again.
+size=$(stat -c %s "$file")
+head -c $((size * 3 / 5)) "$file" > "$cache/cut.mcap"
+if cut=$("$node" "$cache/mcap_npm_check.mjs" "$cache/cut.mcap"); then
+  echo "FAIL: @mcap/core accepted a file cut short: $cut"; exit 1
+fi
+echo "@mcap/core on the file cut at $((size * 3 / 5)) of $size bytes: $cut"
+"$sample" recover "$cache/cut.mcap" "$cache/recovered.mcap" || { echo "FAIL: recover"; exit 1; }
+ours=$("$sample" summary "$cache/recovered.mcap") || { echo "FAIL: McapReader rejects the recovered file: $ours"; exit 1; }
+theirs=$("$node" "$cache/mcap_npm_check.mjs" "$cache/recovered.mcap") || { echo "FAIL: @mcap/core on the recovered file: $theirs"; exit 1; }
+echo "McapReader (recovered): $ours"
+echo "@mcap/core (recovered): $theirs"
+"$node" -e '
+const util = require("node:util");
+const a = JSON.parse(process.argv[1]), b = JSON.parse(process.argv[2]);
+if (!util.isDeepStrictEqual(a, b) || a.message_count === 0) { console.log("FAIL: the readers disagree on the recovered file"); process.exit(1); }
+' "$ours" "$theirs" || exit 1
 echo "PASS"

@@ -2,6 +2,7 @@
 //   messages of 0 bytes to 2 MiB over many chunks, metadata).
 // mcap_sample summary FILE: prints, as JSON, what McapReader finds in FILE, in the form
 //   tests/system/mcap_npm_check.mjs prints for the MCAP TypeScript library's reader.
+// mcap_sample recover IN OUT: recover(IN, OUT), prints what was kept and where the damage was.
 #include <cstdio>
 #include <iostream>
 #include <map>
@@ -10,6 +11,7 @@
 
 #include "flatsight/recording/mcap_reader.hpp"
 #include "flatsight/recording/mcap_writer.hpp"
+#include "flatsight/recording/recover.hpp"
 
 using namespace flatsight::recording;
 
@@ -112,6 +114,16 @@ int summary(const std::string& path) {
 int main(int argc, char** argv) {
   if (argc == 3 && std::string(argv[1]) == "write") return write_sample(argv[2]);
   if (argc == 3 && std::string(argv[1]) == "summary") return summary(argv[2]);
-  std::cerr << "usage: mcap_sample write|summary FILE\n";
+  if (argc == 4 && std::string(argv[1]) == "recover") {
+    const RecoverResult r = recover(argv[2], argv[3]);
+    if (!r.status.ok()) {
+      std::cerr << r.status.message << "\n";
+      return 1;
+    }
+    std::cout << "kept " << r.messages_kept << " messages of " << r.chunks_kept
+              << " chunks; damage: " << (r.damage.ok() ? "none" : r.damage.message) << "\n";
+    return 0;
+  }
+  std::cerr << "usage: mcap_sample write|summary FILE, mcap_sample recover IN OUT\n";
   return 2;
 }

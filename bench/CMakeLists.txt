@@ -10,7 +10,7 @@ function(flatsight_add_bench name)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 endfunction()
 
-foreach(sub geometry sim stripe flatness accuracy services)
+foreach(sub geometry sim stripe flatness accuracy services recording)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()

@@ -11,6 +11,7 @@ FLATSIGHT_PACKAGES=(
   libopencv-dev libeigen3-dev libmodbus-dev zlib1g-dev catch2
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libbenchmark-dev
   libaravis-dev libusb-1.0-0-dev aravis-tools
+  libdeflate-dev libisal-dev
   python3 python3-pymodbus python3-serial-asyncio python3-serial mbpoll socat
 )
 

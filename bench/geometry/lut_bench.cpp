@@ -1,4 +1,4 @@
-// Run-time mapping cost: 2048 stripe points through the look-up table (issue 4: <= 20 us), next to
+// Run-time mapping cost: 2048 stripe points through the look-up table (goal: <= 20 us), next to
 // a copy of the same 2048 points (the memory floor) and the exact model (what the table saves).
 #include <benchmark/benchmark.h>
 

@@ -1,5 +1,5 @@
 // bench_extraction_service: the extraction service as its own process, fed emulator frames over
-// DDS at a steady rate (issue 5: at 250 fps, frame received to strip profile published within 1 ms
+// DDS at a steady rate (the 1 ms latency goal: at 250 fps, frame received to strip profile published within 1 ms
 // at the 99th percentile, no frame dropped).
 //
 // The frames are rendered before the run and cycled, so that the publisher only stamps and writes.

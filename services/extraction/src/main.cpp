@@ -22,7 +22,7 @@
 
 namespace {
 
-// The goal of issue 5: a frame received to its profile published within 1 ms. Profiles slower
+// The 1 ms latency goal: a frame received to its profile published within 1 ms. Profiles slower
 // than that are counted over the whole run, beside the windowed percentiles of health.
 constexpr double kLatencyGoalUs = 1000.0;
 

@@ -76,7 +76,7 @@ TEST_CASE("intrinsic calibration on emulator views recovers the true camera", "[
                                    << r.intrinsics.cx << " (" << t.cx << "), cy " << r.intrinsics.cy
                                    << " (" << t.cy << "), k1 " << r.distortion.k1 << " k2 "
                                    << r.distortion.k2 << " k3 " << r.distortion.k3);
-  // Issue 4 goals: focal length within 0.2 %, principal point within 1 px.
+  // The intrinsic calibration goals: focal length within 0.2 %, principal point within 1 px.
   CHECK(std::abs(r.intrinsics.fx / t.fx - 1.0) < 0.002);
   CHECK(std::abs(r.intrinsics.fy / t.fy - 1.0) < 0.002);
   CHECK(std::abs(r.intrinsics.cx - t.cx) < 1.0);
@@ -125,7 +125,7 @@ TEST_CASE("intrinsics and laser plane calibrated from emulator images meet the g
                                                      << q.px.max << "; mm mean " << q.mm.mean
                                                      << " std " << q.mm.std << " max " << q.mm.max
                                                      << "; mapping vs truth " << worst << " mm");
-  // Issue 4 goals.
+  // The intrinsic calibration goals.
   CHECK(q.px.mean <= 0.08);
   CHECK(q.px.max <= 0.2);
   CHECK(q.mm.mean <= 0.12);

@@ -39,7 +39,7 @@ TEST_CASE("the look-up table agrees with the full model to 0.01 mm at sub-pixel 
       REQUIRE(fast);
       worst = std::max(worst, std::hypot(fast->x_mm - exact->x_mm, fast->z_mm - exact->z_mm));
     }
-    // Issue 4 requires 0.01 mm; linear interpolation over one pixel plus float storage do better.
+    // The look-up table accuracy goal is 0.01 mm; linear interpolation over one pixel plus float storage do better.
     CHECK(worst < 0.01);
     WARN("worst LUT error vs model: " << worst << " mm");
   }

@@ -110,7 +110,7 @@ TEST_CASE("laser-plane calibration from rhombus images meets the back-projection
                                            << " max " << q.mm.max << "; mapping error vs truth "
                                            << mapping_error_mm(r.model) << " mm");
   CHECK(q.points == 5 * 52);
-  // Issue 4 goals: mean <= 0.08 px and 0.12 mm, max <= 0.2 px and 0.25 mm.
+  // The laser-plane calibration goals: mean <= 0.08 px and 0.12 mm, max <= 0.2 px and 0.25 mm.
   CHECK(q.px.mean <= 0.08);
   CHECK(q.px.max <= 0.2);
   CHECK(q.mm.mean <= 0.12);

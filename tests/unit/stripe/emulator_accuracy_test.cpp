@@ -64,9 +64,9 @@ AccuracyStats run_scenario(const std::string& name, int frames, bool check_edges
 TEST_CASE("on clean emulator frames the stripe is within 0.05 px RMS of the truth", "[stripe][emulator]") {
   const AccuracyStats a = run_scenario("clean", 3, true);
   INFO("rms " << a.rms_px() << " px, over 1 px " << a.over_1px_percent() << " %");
-  CHECK(a.rms_px() <= 0.05);             // issue 5 goal
-  CHECK(a.over_1px_percent() <= 0.2);    // issue 5 goal
-  CHECK(a.false_points == 0);            // issue 5 goal: no stripe reported where there is none
+  CHECK(a.rms_px() <= 0.05);             // extraction accuracy goal
+  CHECK(a.over_1px_percent() <= 0.2);    // extraction accuracy goal
+  CHECK(a.false_points == 0);            // extraction accuracy goal: no stripe reported where there is none
   CHECK(a.missing_percent() <= 0.5);
 }
 
@@ -86,6 +86,6 @@ TEST_CASE("with all adverse conditions together the stripe is within 0.1 px RMS 
   const AccuracyStats a = run_scenario("adverse_all", 3);
   INFO("rms " << a.rms_px() << " px, over 1 px " << a.over_1px_percent() << " %");
   CHECK(a.false_points == 0);
-  CHECK(a.over_1px_percent() <= 0.2);  // issue 5 goal
-  CHECK(a.rms_px() <= 0.1);            // issue 5 goal (the benchmark's 24 frames: about 0.08 px)
+  CHECK(a.over_1px_percent() <= 0.2);  // extraction accuracy goal
+  CHECK(a.rms_px() <= 0.1);            // extraction accuracy goal (the benchmark's 24 frames: about 0.08 px)
 }

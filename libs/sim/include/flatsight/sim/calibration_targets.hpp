@@ -1,6 +1,6 @@
 #pragma once
-/// Images of calibration targets rendered through the camera model (issue 3 "calibration targets",
-/// issue 4 ground truth):
+/// Images of calibration targets rendered through the camera model (the calibration tests' targets and
+/// their ground truth):
 /// - a printed checkerboard (the paper's 12x17 squares) held in many poses, for the intrinsics;
 /// - a sheet of black rhombuses (the paper's 13x4) lying in the laser plane, moved across the
 ///   field of view, for the laser-plane mapping; and a checkerboard lying in the laser plane.

@@ -455,13 +455,19 @@ TEST_CASE("as a client the bridge writes each profile into the PLC's registers w
   fs::dds::Reader<fs::idl::HealthPubSubType> health(*dds.participant, fs::dds::kHealthTopic, 256);
   const std::vector<std::string> serve = {"/usr/bin/python3", peer_script(), "serve", "--port", std::to_string(port),
                                           "--map", map, "--set-strip", "COIL-77,1500,1.2,5"};
-  auto plc_server = std::make_unique<Process>(serve);
-  REQUIRE(eventually(10.0, [&] { return plc_server->out().find("listening") != std::string::npos; }));
+  // The bridge first, the PLC once the DDS links are up: the bridge keeps trying to connect (with
+  // backoff) and publishes the PLC's strip data only when it reaches it. (A strip data sample the
+  // bridge wrote while this reader was still matching it, under load, once never arrived, though
+  // the topic is transient local: see docs/modbus.md.)
   Process bridge({fs::testing::bin("flatsight-hmi-bridge"), "--config", config}, dds.env());
   REQUIRE(profiles.wait_for_readers(1, std::chrono::seconds(20)));
+  REQUIRE(strip_data.wait_for_writers(1, std::chrono::seconds(30)));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  auto plc_server = std::make_unique<Process>(serve);
+  REQUIRE(eventually(10.0, [&] { return plc_server->out().find("listening") != std::string::npos; }));
 
   // The PLC's own command registers hold strip data: the bridge reads it and publishes it.
-  auto d = strip_data.pop_for(std::chrono::seconds(10));
+  auto d = strip_data.pop_for(std::chrono::seconds(20));
   INFO("bridge: " << bridge.err());
   REQUIRE(d);
   CHECK(d->sample.strip_id().to_string() == "COIL-77");

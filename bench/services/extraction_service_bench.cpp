@@ -222,13 +222,7 @@ int main(int argc, char** argv) {
   if (opt.rt_priority > 0) {
     // The camera's steady rate: the publisher (and the DDS threads created after this) must not
     // wait for a core either.
-    sched_param param{};
-    param.sched_priority = opt.rt_priority;
-    if (sched_setscheduler(0, SCHED_FIFO, &param) != 0) {
-      std::fprintf(stderr, "bench_extraction_service: --rt-priority %d: SCHED_FIFO refused (%s)\n",
-                   opt.rt_priority, std::strerror(errno));
-      return 2;
-    }
+    if (!fs::bench::set_fifo_priority(opt.rt_priority, "bench_extraction_service")) return 2;
     service_argv.insert(service_argv.begin(), {"/usr/bin/chrt", "-f", std::to_string(opt.rt_priority)});
   }
   fs::testing::Process service(service_argv);

@@ -855,13 +855,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (opt.rt_priority > 0) {
     // Before the participant: the DDS threads created after this inherit the policy.
-    sched_param param{};
-    param.sched_priority = opt.rt_priority;
-    if (sched_setscheduler(0, SCHED_FIFO, &param) != 0) {
-      std::fprintf(stderr, "bench_hmi_bridge: --rt-priority %d: SCHED_FIFO refused (%s)\n", opt.rt_priority,
-                   std::strerror(errno));
-      return 2;
-    }
+    if (!fs::bench::set_fifo_priority(opt.rt_priority, "bench_hmi_bridge")) return 2;
   }
   if (opt.domain < 0) {
     const char* env = std::getenv("FLATSIGHT_DOMAIN");

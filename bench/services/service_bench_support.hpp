@@ -2,7 +2,12 @@
 // What the end-to-end service benchmarks share: the machine's load, the health counters of a
 // service, percentiles for the JSON report.
 
+#include <sched.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <cstdint>
 #include <fstream>
 #include <sstream>
@@ -47,6 +52,16 @@ inline nlohmann::json percentiles(std::vector<double> v) {
           {"p50", common::percentile(v, 50)},
           {"p99", common::percentile(v, 99)},
           {"max", max}};
+}
+
+/// SCHED_FIFO at `priority` for this thread and the threads it creates after (`--rt-priority`);
+/// false, with the reason on stderr under `bench`'s name, when the system refuses.
+inline bool set_fifo_priority(int priority, const char* bench) {
+  sched_param param{};
+  param.sched_priority = priority;
+  if (sched_setscheduler(0, SCHED_FIFO, &param) == 0) return true;
+  std::fprintf(stderr, "%s: --rt-priority %d: SCHED_FIFO refused (%s)\n", bench, priority, std::strerror(errno));
+  return false;
 }
 
 }  // namespace flatsight::bench

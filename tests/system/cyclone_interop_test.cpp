@@ -358,6 +358,10 @@ class TypeDiscovery : public eprosima::fastdds::dds::DomainParticipantListener {
   types::DynamicType_ptr resolved_;
 };
 
+/// `type` has every field of FlatnessProfile, and a profile dds_peer published (sample 0) read
+/// with it has the defect and the coverage (a field after the enumeration) that were written.
+void check_whole_flatness_type(TypeDiscovery& tool, const types::DynamicType_ptr& type);
+
 /// Reads one flatness profile with `type` on `tool`'s participant: its defect and coverage.
 bool read_defect_and_coverage(TypeDiscovery& tool, const types::DynamicType_ptr& type, std::string* defect,
                               float* coverage) {
@@ -379,6 +383,20 @@ bool read_defect_and_coverage(TypeDiscovery& tool, const types::DynamicType_ptr&
   return got;
 }
 
+void check_whole_flatness_type(TypeDiscovery& tool, const types::DynamicType_ptr& type) {
+  std::map<std::string, types::DynamicTypeMember*> members;
+  type->get_all_members_by_name(members);
+  CHECK(members.size() == 24);
+  CHECK(members.count("defect") == 1);
+  std::string defect;
+  float coverage = 0.0f;
+  REQUIRE(read_defect_and_coverage(tool, type, &defect, &coverage));
+  fs::idl::FlatnessProfile sent;
+  fs::testing::make_sample(sent, 0);
+  CHECK(defect == "QUARTER_BUCKLE");
+  CHECK(coverage == sent.coverage());
+}
+
 }  // namespace
 
 // Fast DDS 2.9 builds a dynamic type from a struct's TypeObject alone; an enumeration member refers
@@ -398,17 +416,7 @@ TEST_CASE("a Fast DDS participant that knows no flatsight type reads a flatness 
   Process flatness({DDS_PEER, "publish", "FlatnessProfile", "--count", "1"}, dds_env());
   REQUIRE(eventually(20.0, [&] { return tool.found(fs::dds::kFlatnessProfilesTopic).has_value(); }));
   const types::DynamicType_ptr type = tool.found(fs::dds::kFlatnessProfilesTopic)->type;
-  std::map<std::string, types::DynamicTypeMember*> members;
-  type->get_all_members_by_name(members);
-  CHECK(members.size() == 24);
-  CHECK(members.count("defect") == 1);
-  std::string defect;
-  float coverage = 0.0f;
-  REQUIRE(read_defect_and_coverage(tool, type, &defect, &coverage));
-  fs::idl::FlatnessProfile sent;
-  fs::testing::make_sample(sent, 0);
-  CHECK(defect == "QUARTER_BUCKLE");
-  CHECK(coverage == sent.coverage());
+  check_whole_flatness_type(tool, type);
   CHECK(flatness.wait(20) == 0);
 }
 
@@ -428,17 +436,7 @@ TEST_CASE("with TypeInformation on, a Fast DDS participant that knows no flatsig
   const types::DynamicType_ptr type = tool.resolve(fs::dds::kFlatnessProfilesTopic, 20.0);
   INFO("dds_peer: " << flatness.err());
   REQUIRE(type != nullptr);
-  std::map<std::string, types::DynamicTypeMember*> members;
-  type->get_all_members_by_name(members);
-  CHECK(members.size() == 24);
-  CHECK(members.count("defect") == 1);
-  std::string defect;
-  float coverage = 0.0f;
-  REQUIRE(read_defect_and_coverage(tool, type, &defect, &coverage));
-  fs::idl::FlatnessProfile sent;
-  fs::testing::make_sample(sent, 0);
-  CHECK(defect == "QUARTER_BUCKLE");
-  CHECK(coverage == sent.coverage());
+  check_whole_flatness_type(tool, type);
   CHECK(flatness.wait(20) == 0);
 }
 

@@ -61,7 +61,8 @@ class Encoder {
       str(v);
     }
   }
-  // Starts a record: opcode and a length placeholder; end_record() fills the length.
+  // Starts a record: its opcode, then 8 bytes kept for its length, which end_record() writes once
+  // the content is known.
   std::size_t begin_record(std::uint8_t op) {
     u8(op);
     const std::size_t at = out_.size();

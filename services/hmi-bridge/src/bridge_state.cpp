@@ -38,6 +38,7 @@ void BridgeState::set_profile(const ProfileValues& profile, bool usable, double 
     if (gaps_s_.size() > kGapsKept) gaps_s_.pop_front();
   }
   first_period_s_ = duration_s > 0.0 ? duration_s : 0.0;
+  update_period_locked();
   have_profile_ = true;
   usable_ = usable;
   last_profile_ns_ = now_ns;
@@ -55,7 +56,10 @@ void BridgeState::set_speed(double speed_mps, bool valid, std::int64_t now_ns) {
 
 void BridgeState::set_strip_present(bool present) {
   std::lock_guard lock(mutex_);
-  if (present != strip_present_) gaps_s_.clear();  // a new strip's period is measured afresh
+  if (present != strip_present_) {
+    gaps_s_.clear();  // a new strip's period is measured afresh
+    update_period_locked();
+  }
   strip_present_ = present;
 }
 
@@ -92,14 +96,16 @@ void BridgeState::tick(std::int64_t now_ns) {
   if (beat || w.get_uint16(map_.field("status")) != before_status) changed_locked();
 }
 
+void BridgeState::update_period_locked() {
+  period_s_ = first_period_s_;
+  if (gaps_s_.empty()) return;
+  std::vector<double> gaps(gaps_s_.begin(), gaps_s_.end());
+  std::nth_element(gaps.begin(), gaps.begin() + static_cast<std::ptrdiff_t>(gaps.size() / 2), gaps.end());
+  period_s_ = gaps[gaps.size() / 2];
+}
+
 void BridgeState::update_status_locked(std::int64_t now_ns) {
-  double period_s = first_period_s_;
-  if (!gaps_s_.empty()) {
-    std::vector<double> gaps(gaps_s_.begin(), gaps_s_.end());
-    std::nth_element(gaps.begin(), gaps.begin() + static_cast<std::ptrdiff_t>(gaps.size() / 2), gaps.end());
-    period_s = gaps[gaps.size() / 2];
-  }
-  const double stale_after_s = std::max(options_.stale_min_s, options_.stale_periods * period_s);
+  const double stale_after_s = std::max(options_.stale_min_s, options_.stale_periods * period_s_);
   const bool stale = !have_profile_ || static_cast<double>(now_ns - last_profile_ns_) * 1e-9 > stale_after_s;
   const bool speed_fresh =
       speed_valid_ && static_cast<double>(now_ns - speed_ns_) * 1e-9 <= options_.speed_timeout_s;

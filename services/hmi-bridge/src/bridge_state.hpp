@@ -82,6 +82,9 @@ class BridgeState {
 
  private:
   void update_status_locked(std::int64_t now_ns);
+  /// The profile period from the gaps (median) or the first interval's duration; computed when
+  /// they change, not at every tick.
+  void update_period_locked();
   void changed_locked();
   RegisterWriter writer_locked() { return RegisterWriter(map_, holding_.data(), map_.holding_begin()); }
 
@@ -98,6 +101,7 @@ class BridgeState {
   bool usable_ = false;
   std::int64_t last_profile_ns_ = 0;
   double first_period_s_ = 0.0;
+  double period_s_ = 0.0;
   std::deque<double> gaps_s_;
   bool strip_present_ = false;
   double speed_mps_ = 0.0;

@@ -3,3 +3,5 @@ flatsight_add_test(NAME unit_recording_damage SOURCES damage_test.cpp LIBS flats
   TIMEOUT 600)
 flatsight_add_test(NAME unit_recording_handmade SOURCES handmade_test.cpp
   LIBS flatsight::recording ZLIB::ZLIB)
+flatsight_add_test(NAME unit_recording_frame_codec SOURCES frame_codec_test.cpp
+  LIBS flatsight::recording ZLIB::ZLIB)

@@ -1,0 +1,27 @@
+#pragma once
+/// Lossless encoding of recorded frames' pixels as zlib streams (RFC 1950, `FrameEncoding ZLIB`).
+///
+/// The encoder is ISA-L's igzip (level 1 by default): bench_frame_codec measured it three to seven
+/// times as fast as zlib level 1 at the same ratio (docs/recording.md). Its output is a plain zlib
+/// stream: zlib's inflate gives back the bytes bit for bit. The decoder is zlib's inflate.
+/// Thread-safe: every call uses its own (thread-local) state.
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace flatsight::recording {
+
+/// Encodes `raw` as one zlib stream into `out` (resized to the stream's length). `level` is
+/// ISA-L's, 0..3 (1: the recorder's). Returns false (out cleared) if the encoder failed, which
+/// the caller treats as "store the frame RAW".
+bool encode_zlib(std::span<const std::uint8_t> raw, std::vector<std::uint8_t>& out, int level = 1);
+
+/// Inflates the zlib stream `encoded`, which must give exactly `expected_size` bytes, into `out`
+/// (resized to `expected_size`). Returns false with a one-line reason in *error (if given) when the
+/// stream is damaged, ends early, or gives more or fewer bytes than expected.
+bool decode_zlib(std::span<const std::uint8_t> encoded, std::size_t expected_size,
+                 std::vector<std::uint8_t>& out, std::string* error = nullptr);
+
+}  // namespace flatsight::recording

@@ -1,3 +1,12 @@
+# What the recording verbs and the reader's fuzzer share (summaries, checks, emulated recordings).
+add_library(flatsight_recording_tools STATIC recording_file.cpp emulated_recording.cpp)
+target_include_directories(flatsight_recording_tools PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(flatsight_recording_tools
+  PUBLIC flatsight::recording flatsight::dds flatsight::sim nlohmann_json::nlohmann_json
+  PRIVATE flatsight::geometry)
+target_compile_definitions(flatsight_recording_tools PRIVATE FLATSIGHT_VERSION="${PROJECT_VERSION}")
+flatsight_set_warnings(flatsight_recording_tools)
+
 add_executable(flatsight
   main.cpp
   dds_options.cpp
@@ -10,7 +19,8 @@ add_executable(flatsight
   verb_extract.cpp
   verb_simulate.cpp
   verb_calibrate.cpp
-  verb_chain.cpp)
+  verb_chain.cpp
+  verb_recording.cpp)
 target_include_directories(flatsight PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flatsight PRIVATE
   flatsight::dds
@@ -23,6 +33,7 @@ target_link_libraries(flatsight PRIVATE
   flatsight::pipeline_sim
   flatsight::pipeline
   flatsight_integration_shell
+  flatsight_recording_tools
   opencv_imgcodecs)
 flatsight_set_warnings(flatsight)
 

@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   add_simulate_verb(app, exit_code);
   add_calibrate_verb(app, exit_code);
   add_chain_verb(app, exit_code);
+  add_recording_verb(app, exit_code);
 
   try {
     app.parse(argc, argv);

@@ -12,6 +12,7 @@
 #include "flatsight/geometry/calibration_file.hpp"
 #include "flatsight/sim/calibration_targets.hpp"
 #include "flatsight/sim/emulator.hpp"
+#include "emulated_recording.hpp"
 #include "flatsight/sim/scenario.hpp"
 #include "verbs.hpp"
 
@@ -29,6 +30,8 @@ struct SimulateOptions {
   bool calibration_targets = false;
   int checkerboard_views = 20;
   int laser_plane_views = 8;
+  std::string record;
+  int record_raw_every = 0;
 };
 
 std::string frame_name(int k) {
@@ -237,7 +240,17 @@ void add_simulate_verb(CLI::App& app, int& exit_code) {
       ->check(CLI::PositiveNumber);
   sub->add_option("--seed", opt->seed, "Random seed (default: the scenario's seed)")
       ->check(CLI::NonNegativeNumber);
-  sub->add_option("--out", opt->out, "Output directory (created)")->required();
+  auto* out = sub->add_option("--out", opt->out, "Output directory (created)");
+  auto* record = sub->add_option(
+      "--record", opt->record,
+      "Instead of PNG frames and truth files, write the frames and the velocimeter's samples into\n"
+      "the recording FILE (MCAP, as the recorder writes one: docs/recording.md), with the true\n"
+      "calibration in its metadata");
+  out->excludes(record);
+  sub->add_option("--record-raw-every", opt->record_raw_every,
+                  "With --record: store every Nth frame RAW instead of zlib (as the recorder does when "
+                  "compression falls behind)")
+      ->check(CLI::NonNegativeNumber);
   sub->add_flag("--calibration-targets", opt->calibration_targets,
                 "Render the calibration image sets instead (checkerboard poses for the intrinsics, "
                 "rhombus sheet in the laser plane moved across the field of view)");
@@ -256,7 +269,26 @@ void add_simulate_verb(CLI::App& app, int& exit_code) {
     }
     const std::uint64_t seed =
         opt->seed >= 0 ? static_cast<std::uint64_t>(opt->seed) : load.scenario.seed;
+    if (opt->out.empty() && opt->record.empty()) {
+      std::fprintf(stderr, "flatsight simulate: give --out DIR or --record FILE\n");
+      exit_code = 2;
+      return;
+    }
     try {
+      if (!opt->record.empty()) {
+        EmulatedRecordingOptions ro;
+        ro.frames = opt->frames;
+        ro.seed = seed;
+        ro.raw_every = opt->record_raw_every;
+        ro.name = load.scenario.name;
+        ro.scenario_file = opt->scenario;
+        const EmulatedRecordingResult r = write_emulated_recording(load.scenario, opt->record, ro);
+        std::fprintf(stderr, "simulate: wrote %llu frames and %llu speed samples to %s (%llu bytes)\n",
+                     static_cast<unsigned long long>(r.frames), static_cast<unsigned long long>(r.speed_samples),
+                     opt->record.c_str(), static_cast<unsigned long long>(r.bytes));
+        exit_code = 0;
+        return;
+      }
       exit_code = opt->calibration_targets ? run_targets(*opt, load.scenario, seed)
                                            : run_frames(*opt, load.scenario, seed);
     } catch (const std::exception& e) {

@@ -2,6 +2,8 @@
 
 #include <arpa/inet.h>
 
+#include <fstream>
+
 #include "flatsight/common/config.hpp"
 
 namespace flatsight::bridge {
@@ -110,6 +112,39 @@ bool load_config(const std::string& path, BridgeConfig& out, std::vector<std::st
     out.status.stale_min_s = status.number("stale_min_s", out.status.stale_min_s, 0.0, 3600);
     out.status.speed_timeout_s = status.number("speed_timeout_s", out.status.speed_timeout_s, 0.01, 3600);
     out.service_silent_s = status.number("service_silent_s", out.service_silent_s, 0.5, 3600);
+    const auto web = config.section("web");
+    auto& w = out.web;
+    w.enabled = web.boolean("enabled", w.enabled);
+    w.bind = web.string("bind", w.bind);
+    w.port = static_cast<int>(web.integer("port", w.port, 0, 65535));
+    w.token = web.string("token", w.token);
+    w.token_file = web.string("token_file", w.token_file);
+    w.max_clients = static_cast<int>(web.integer("max_clients", w.max_clients, 1, 256));
+    w.map_rows = static_cast<int>(web.integer("map_rows", w.map_rows, 10, 100000));
+    w.history = static_cast<int>(web.integer("history", w.history, 1, 1000));
+    if (w.enabled && !is_address(w.bind)) {
+      web.fail("bind", "an IPv4 or IPv6 address to listen on (0.0.0.0: every interface)", "'" + w.bind + "'");
+    }
+    if (!w.token.empty() && !w.token_file.empty()) {
+      web.fail("token", "either web.token or web.token_file, not both", "both");
+    } else if (!w.token_file.empty()) {
+      std::ifstream in(w.token_file);
+      std::string line;
+      if (!in || !std::getline(in, line)) {
+        web.fail("token_file", "a readable file with the token on its first line", "'" + w.token_file + "'");
+      }
+      while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+      w.token = line;
+      if (in && w.token.size() < 8) {
+        web.fail("token_file", "a token of at least 8 characters on the first line", "'" + w.token_file + "'");
+      }
+    } else if (!w.token.empty() && w.token.size() < 8) {
+      web.fail("token", "a token of at least 8 characters", std::to_string(w.token.size()) + " characters");
+    }
+    const auto archive = config.section("archive");
+    out.archive.path = archive.string("path", out.archive.path);
+    out.archive.retention_days = archive.number("retention_days", out.archive.retention_days, 0.0, 36500.0);
+    out.archive.queue = static_cast<int>(archive.integer("queue", out.archive.queue, 16, 1000000));
     config.reject_unknown_keys();
 
     if (config.errors().empty()) {

@@ -8,6 +8,7 @@
 #include "modbus_client.hpp"
 #include "modbus_server.hpp"
 #include "register_map.hpp"
+#include "web/web_types.hpp"
 
 namespace flatsight::bridge {
 
@@ -24,6 +25,10 @@ struct BridgeConfig {
   double service_silent_s = 3.0;
   /// Where the PLC's strip data and recorder commands are said to come from, in the samples.
   std::string origin = "plc";
+  /// The operators' web page (section `web`; web.token holds the token read from web.token_file).
+  WebOptions web;
+  /// The coil archive (section `archive`).
+  ArchiveOptions archive;
 };
 
 /// Reads and checks `path` (empty: the defaults). False with one line per problem in `errors`,

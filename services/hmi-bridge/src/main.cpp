@@ -29,6 +29,7 @@
 #include "mapping.hpp"
 #include "modbus_client.hpp"
 #include "modbus_server.hpp"
+#include "web_role.hpp"
 
 namespace fs = flatsight;
 namespace br = flatsight::bridge;
@@ -83,7 +84,9 @@ int main(int argc, char** argv) {
                "speed, recorder/status and health, and serves them to the mill's PLC over Modbus (TCP or RTU; "
                "the bridge as server, as client writing into the PLC, or both); publishes what the PLC writes "
                "on flatsight/strip_data and flatsight/recorder/command. The register map: docs/modbus.md, or "
-               "--print-register-map."};
+               "--print-register-map. With web.enabled it also serves the operators' live flatness page "
+               "(docs/hmi.md), and with archive.path it keeps every strip in a SQLite coil archive "
+               "(docs/archive.md)."};
   std::string config_path, profiles;
   int domain = -1, port = -1;
   bool print_map = false, json = false, quiet = false;
@@ -92,6 +95,9 @@ int main(int argc, char** argv) {
                "print the register map of this configuration and exit (a table; --json for JSON)");
   app.add_flag("--json", json, "with --print-register-map: JSON, a list of {name, table, address, count, type, ...}");
   app.add_option("--port", port, "Modbus TCP port of the server role (overrides server.port; 0: any free port)")
+      ->check(CLI::Range(0, 65535));
+  int web_port = -1;
+  app.add_option("--web-port", web_port, "HTTP port of the operators' page (overrides web.port; 0: any free port)")
       ->check(CLI::Range(0, 65535));
   app.add_option("--domain", domain, "DDS domain (default: $FLATSIGHT_DOMAIN, else 0)");
   app.add_option("--dds-profiles", profiles, "Fast DDS XML profiles (default: $FLATSIGHT_DDS_PROFILES)");
@@ -105,6 +111,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (port >= 0) config.server.port = port;
+  if (web_port >= 0) config.web.port = web_port;
   std::string error;
   auto map = br::RegisterMap::build(config.registers, &error);
   if (!map) {
@@ -161,6 +168,22 @@ int main(int argc, char** argv) {
                  config.registers.format == br::ValueFormat::kFloat32 ? "float32" : "int16",
                  map->field("heartbeat").address, map->field("status").address);
 
+    // The operators' web page and the coil archive (sections web and archive).
+    std::unique_ptr<br::WebRole> web;
+    if (config.web.enabled || !config.archive.path.empty()) {
+      web = br::WebRole::start(config, &error);
+      if (!web) {
+        std::fprintf(stderr, "flatsight-hmi-bridge: %s: %s\n", config.file.c_str(), error.c_str());
+        return 1;
+      }
+      if (web->page()) {
+        std::fprintf(stderr, "flatsight-hmi-bridge: operators' page on %s (%s)\n", web->endpoint().c_str(),
+                     config.web.token.empty() ? "read only" : "recorder actions need the token");
+      }
+      if (web->archive()) {
+        std::fprintf(stderr, "flatsight-hmi-bridge: coil archive in %s\n", config.archive.path.c_str());
+      }
+    }
     std::atomic<std::uint64_t> latency_max_us{0}, processing_max_us{0};
     std::atomic<std::uint64_t> profiles_seen{0}, strip_data_published{0}, strip_data_refused{0}, recorder_commands{0};
     health.on_report([&](fs::dds::HealthPublisher& h) {
@@ -174,6 +197,7 @@ int main(int argc, char** argv) {
       h.set_counter("strip_data_published", strip_data_published.load());
       h.set_counter("strip_data_refused", strip_data_refused.load());
       h.set_counter("recorder_commands", recorder_commands.load());
+      if (web) web->report(h);
       if (server) {
         const auto& c = server->counters();
         h.set_counter("modbus_clients", c.clients.load());
@@ -267,19 +291,24 @@ int main(int argc, char** argv) {
         if (latency_us > latency_max_us) latency_max_us = latency_us;
         if (processing_us > processing_max_us) processing_max_us = processing_us;
         ++profiles_seen;
+        if (web) web->profile(p->sample, p->received_ns);
       }
       const std::int64_t now = fs::common::monotonic_ns();
       while (auto s = speed.pop_for(std::chrono::milliseconds(0))) {
         state.set_speed(s->sample.speed_mps(), s->sample.valid(), s->received_ns);
+        if (web) web->speed(s->sample.speed_mps(), s->sample.valid(), s->received_ns);
       }
       while (auto e = events.pop_for(std::chrono::milliseconds(0))) {
         state.set_strip_present(e->sample.kind() == fs::idl::StripEventKind::HEAD_IN);
+        if (web) web->event(e->sample);
       }
       while (auto r = recorder.pop_for(std::chrono::milliseconds(0))) {
         state.set_recorder_state(static_cast<int>(r->sample.state()));
+        if (web) web->recorder(r->sample);
       }
       while (auto h = services.pop_for(std::chrono::milliseconds(0))) {
         if (h->sample.service().to_string() != "hmi-bridge") watch.report(h->sample, now);
+        if (web) web->health(h->sample, now);
       }
       std::string why;
       const bool degraded = watch.degraded(now, &why);
@@ -291,8 +320,24 @@ int main(int argc, char** argv) {
       state.set_service_degraded(degraded);
       state.tick(now);
       publish_requests();
+      if (web) {
+        web->tick(now);
+        for (const auto& a : web->take_actions()) {
+          fs::idl::RecorderCommand c;
+          c.command_id(++command_id);
+          c.action(a.start ? fs::idl::RecorderAction::START_RECORDING : fs::idl::RecorderAction::STOP_RECORDING);
+          c.playback_rate(1.0);
+          c.origin(("operator " + a.client).substr(0, 64));
+          command_out.write(c);
+          ++recorder_commands;
+          std::fprintf(stderr, "flatsight-hmi-bridge: recorder %s from the operators' page at %s (command %llu)\n",
+                       a.start ? "start" : "stop", a.client.c_str(),
+                       static_cast<unsigned long long>(c.command_id() & 0xFFFFFFFFull));
+        }
+      }
     }
     health.on_report(nullptr);
+    if (web) web->stop();
     if (client) client->stop();
     if (server) server->stop();
     flatness.close();

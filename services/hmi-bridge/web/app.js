@@ -1,0 +1,502 @@
+// The operators' page: live events from the bridge (server-sent events on /api/events), the map
+// of the strip being rolled, the latest profile, the line's state and the strip history.
+'use strict';
+
+const page = {
+  actions: false,
+  strip: '',        // the strip being shown live
+  tail: false,
+  widthMm: 0,
+  rows: [],         // {interval, start_m, end_m, iunits: [..., null where invalid]}
+  latest: null,
+  // Draw latency of each profile (ms from the bridge's reception to drawn), for docs/hmi.md.
+  stats: { drawn: [], reconnects: 0, snapshots: 0 },
+};
+window.flatsight = page;
+
+const $ = (id) => document.getElementById(id);
+const fixed = (v, d) => (v === null || v === undefined || !Number.isFinite(v) ? '-' : v.toFixed(d));
+
+// ---- colours and scale: the same as the PNG maps (libs/flatness render_map_png) ----
+
+// 1, 1.5, 2, 2.5, 3, 4, 5, 6, 7.5 x 10^k at or above v.
+function niceCeil(v) {
+  if (!(v > 0)) return 1;
+  const e = Math.pow(10, Math.floor(Math.log10(v)));
+  for (const m of [1, 1.5, 2, 2.5, 3, 4, 5, 6, 7.5, 10]) if (m * e >= v * (1 - 1e-12)) return m * e;
+  return 10 * e;
+}
+function niceStep(range, target) {
+  const raw = range / Math.max(1, target);
+  const e = Math.pow(10, Math.floor(Math.log10(raw)));
+  for (const m of [1, 2, 2.5, 5, 10]) if (m * e >= raw) return m * e;
+  return 10 * e;
+}
+// Blue (negative) - white (0) - red (positive); t in [-1, 1]. [r, g, b].
+function diverging(t) {
+  t = Math.max(-1, Math.min(1, t));
+  const a = Math.abs(t);
+  const hi = a < 0.75 ? 255 : 255 - ((a - 0.75) / 0.25) * 105;
+  const g = a < 0.75 ? 255 * (1 - a / 0.75) : 0;
+  return t >= 0 ? [hi, g, g] : [g, g, hi];
+}
+const GREY = [160, 160, 160];
+
+// The scale of a set of rows: signed if any value is negative; limit the 99th percentile of |I|
+// rounded up (a few false points must not wash out the map).
+function colourScale(rows) {
+  const mags = [];
+  let lo = 0, hi = 0;
+  for (const r of rows) for (const v of r.iunits) {
+    if (v === null) continue;
+    lo = Math.min(lo, v); hi = Math.max(hi, v);
+    mags.push(Math.abs(v));
+  }
+  let p99 = 0;
+  if (mags.length) {
+    mags.sort((a, b) => a - b);
+    p99 = mags[Math.floor((mags.length - 1) * 99 / 100)];
+  }
+  const limit = niceCeil(Math.max(p99, 1e-3));
+  const signed = lo < 0;
+  return { signed, limit, cmin: signed ? -limit : 0, hi, clipped: Math.max(-lo, hi) > limit,
+           colour: (v) => (signed ? diverging(v / limit) : diverging(v / limit)) };
+}
+
+// ---- the map ----
+
+function sizeCanvas(c) {
+  const ratio = window.devicePixelRatio || 1;
+  const w = Math.round(c.clientWidth * ratio), h = Math.round(c.clientHeight * ratio);
+  if (c.width !== w || c.height !== h) { c.width = w; c.height = h; }
+  const ctx = c.getContext('2d');
+  ctx.setTransform(ratio, 0, 0, ratio, 0, 0);
+  return { ctx, w: c.clientWidth, h: c.clientHeight, ratio };
+}
+
+// Draws `rows` (sorted by position) into canvas `c`: width across, length down, the last
+// `windowM` metres (0: all), colour bar in I-units.
+function drawMap(c, rows, widthMm, windowM) {
+  const { ctx, w, h, ratio } = sizeCanvas(c);
+  ctx.fillStyle = '#fff';
+  ctx.fillRect(0, 0, w, h);
+  const ml = 64, mr = 96, mt = 26, mb = 44;
+  const pw = Math.max(10, w - ml - mr), ph = Math.max(10, h - mt - mb);
+  ctx.font = '12px "DejaVu Sans", Arial, sans-serif';
+  ctx.fillStyle = '#111';
+  if (!rows.length) {
+    ctx.strokeStyle = '#000';
+    ctx.strokeRect(ml - 0.5, mt - 0.5, pw + 1, ph + 1);
+    ctx.textAlign = 'center';
+    ctx.fillText('waiting for the first profile of a strip', ml + pw / 2, mt + ph / 2);
+    return null;
+  }
+  const last = rows[rows.length - 1];
+  let y1 = last.end_m, y0 = rows[0].start_m;
+  for (const r of rows) { y0 = Math.min(y0, r.start_m); y1 = Math.max(y1, r.end_m); }
+  if (windowM > 0 && y1 - y0 > windowM) y0 = y1 - windowM;
+  if (windowM > 0 && y1 - y0 < windowM) y1 = y0 + windowM;  // a strip starts at the top and grows down
+  const visible = rows.filter((r) => r.end_m >= y0);
+  const sc = colourScale(visible);
+  const n = last.iunits.length;
+  // Cells: each pixel row shows the profile whose interval centre is nearest (as the PNG).
+  const W = Math.round(pw * ratio), H = Math.round(ph * ratio);
+  const img = ctx.createImageData(W, H);
+  const centres = visible.map((r) => 0.5 * (r.start_m + r.end_m));
+  const measuredTo = last.end_m;
+  let k = 0;
+  for (let py = 0; py < H; ++py) {
+    const y = y0 + ((py + 0.5) / H) * (y1 - y0);
+    const base = py * W * 4;
+    if (y > measuredTo) {
+      for (let px = 0; px < W; ++px) { const o = base + px * 4; img.data[o] = img.data[o + 1] = img.data[o + 2] = 248; img.data[o + 3] = 255; }
+      continue;
+    }
+    while (k + 1 < visible.length && Math.abs(centres[k + 1] - y) <= Math.abs(centres[k] - y)) ++k;
+    const row = visible[k].iunits;
+    for (let px = 0; px < W; ++px) {
+      const j = Math.min(row.length - 1, Math.floor(((px + 0.5) / W) * row.length));
+      const v = row[j];
+      const col = v === null || v === undefined ? GREY : sc.colour(v);
+      const o = base + px * 4;
+      img.data[o] = col[0]; img.data[o + 1] = col[1]; img.data[o + 2] = col[2]; img.data[o + 3] = 255;
+    }
+  }
+  ctx.putImageData(img, Math.round(ml * ratio), Math.round(mt * ratio));
+  // The strip's edges: the plot's left and right borders.
+  ctx.strokeStyle = '#000';
+  ctx.lineWidth = 1;
+  ctx.strokeRect(ml - 0.5, mt - 0.5, pw + 1, ph + 1);
+  ctx.lineWidth = 3;
+  ctx.beginPath(); ctx.moveTo(ml - 1.5, mt); ctx.lineTo(ml - 1.5, mt + ph); ctx.moveTo(ml + pw + 1.5, mt); ctx.lineTo(ml + pw + 1.5, mt + ph); ctx.stroke();
+  ctx.lineWidth = 1;
+  // Width axis, mm from the left edge.
+  const wmm = widthMm > 0 ? widthMm : 1500;
+  ctx.textAlign = 'center';
+  const xs = niceStep(wmm, 8);
+  for (let x = 0; x <= wmm + 1e-9; x += xs) {
+    const px = ml + (x / wmm) * pw;
+    ctx.beginPath(); ctx.moveTo(px, mt + ph); ctx.lineTo(px, mt + ph + 5); ctx.stroke();
+    ctx.fillText(String(Math.round(x)), px, mt + ph + 17);
+  }
+  ctx.fillText('width (mm from left edge), ' + n + ' fibres', ml + pw / 2, mt + ph + 36);
+  ctx.textAlign = 'left';
+  ctx.fillText('left edge', ml, mt - 8);
+  ctx.textAlign = 'right';
+  ctx.fillText('right edge', ml + pw, mt - 8);
+  // Length axis, m from the head.
+  const ys = niceStep(y1 - y0, 10);
+  for (let y = Math.ceil(y0 / ys) * ys; y <= y1 + 1e-9; y += ys) {
+    const py = mt + ((y - y0) / (y1 - y0)) * ph;
+    ctx.beginPath(); ctx.moveTo(ml - 5, py); ctx.lineTo(ml, py); ctx.stroke();
+    ctx.fillText(String(+y.toFixed(1)), ml - 8, py + 4);
+  }
+  ctx.save();
+  ctx.translate(14, mt + ph / 2);
+  ctx.rotate(-Math.PI / 2);
+  ctx.textAlign = 'center';
+  ctx.fillText('length (m from head)', 0, 0);
+  ctx.restore();
+  // Colour bar.
+  const bx = ml + pw + 26, bw = 20;
+  for (let py = 0; py < ph; ++py) {
+    const v = sc.limit - ((py + 0.5) / ph) * (sc.limit - sc.cmin);
+    const col = sc.colour(v);
+    ctx.fillStyle = 'rgb(' + col[0] + ',' + col[1] + ',' + col[2] + ')';
+    ctx.fillRect(bx, mt + py, bw, 1);
+  }
+  ctx.strokeRect(bx - 0.5, mt - 0.5, bw + 1, ph + 1);
+  ctx.fillStyle = '#111';
+  ctx.textAlign = 'left';
+  const cs = niceStep(sc.limit - sc.cmin, 8);
+  for (let v = sc.cmin; v <= sc.limit + 1e-9; v += cs) {
+    const py = mt + ((sc.limit - v) / (sc.limit - sc.cmin)) * ph;
+    ctx.beginPath(); ctx.moveTo(bx + bw, py); ctx.lineTo(bx + bw + 4, py); ctx.stroke();
+    ctx.fillText(String(+v.toFixed(2)), bx + bw + 6, py + 4);
+  }
+  ctx.textAlign = 'center';
+  ctx.fillText('I-units', bx + bw / 2, mt - 8);
+  return sc;
+}
+
+// The profile across the strip: I-units per fibre (bars, grey where not valid) and the zones' means.
+function drawProfile(p) {
+  const c = $('profile');
+  const { ctx, w, h } = sizeCanvas(c);
+  ctx.fillStyle = '#fff';
+  ctx.fillRect(0, 0, w, h);
+  if (!p) return;
+  const ml = 48, mr = 8, mt = 10, mb = 22;
+  const pw = w - ml - mr, ph = h - mt - mb;
+  let lo = 0, hi = 0;
+  for (const v of p.iunits) if (v !== null) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
+  for (const v of p.zone_iunits) if (v !== null) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
+  const lim = niceCeil(Math.max(Math.abs(lo), Math.abs(hi), 1e-3));
+  const ymin = lo < 0 ? -lim : 0, ymax = lim;
+  const Y = (v) => mt + ((ymax - v) / (ymax - ymin)) * ph;
+  const n = p.iunits.length;
+  const bw = pw / Math.max(1, n);
+  for (let j = 0; j < n; ++j) {
+    const v = p.iunits[j];
+    const x = ml + j * bw;
+    if (v === null) {
+      ctx.fillStyle = 'rgb(160,160,160)';
+      ctx.fillRect(x, mt, Math.max(1, bw - 0.5), ph);
+      continue;
+    }
+    const col = diverging(v / lim);
+    ctx.fillStyle = 'rgb(' + col[0] + ',' + col[1] + ',' + col[2] + ')';
+    const y = Y(v), y0 = Y(0);
+    ctx.fillRect(x, Math.min(y, y0), Math.max(1, bw - 0.5), Math.max(1, Math.abs(y0 - y)));
+  }
+  // Zone means as steps.
+  const zn = p.zone_iunits.length;
+  ctx.strokeStyle = '#1d2a38';
+  ctx.lineWidth = 2;
+  for (let z = 0; z < zn; ++z) {
+    const v = p.zone_iunits[z];
+    if (v === null) continue;
+    const x0 = ml + (z / zn) * pw, x1 = ml + ((z + 1) / zn) * pw;
+    ctx.beginPath(); ctx.moveTo(x0, Y(v)); ctx.lineTo(x1, Y(v)); ctx.stroke();
+  }
+  ctx.lineWidth = 1;
+  ctx.strokeStyle = '#000';
+  ctx.strokeRect(ml - 0.5, mt - 0.5, pw + 1, ph + 1);
+  ctx.beginPath(); ctx.moveTo(ml, Y(0)); ctx.lineTo(ml + pw, Y(0)); ctx.stroke();
+  ctx.fillStyle = '#111';
+  ctx.font = '11px "DejaVu Sans", Arial, sans-serif';
+  ctx.textAlign = 'right';
+  const st = niceStep(ymax - ymin, 5);
+  for (let v = ymin; v <= ymax + 1e-9; v += st) ctx.fillText(String(+v.toFixed(1)), ml - 4, Y(v) + 4);
+  ctx.textAlign = 'left';
+  ctx.fillText('I-units per fibre (bars), zone means (lines); left edge', ml, h - 6);
+  ctx.textAlign = 'right';
+  ctx.fillText('right edge', ml + pw, h - 6);
+}
+
+// ---- live state ----
+
+const DEFECT_WORDS = {
+  flat: 'flat', tilt: 'tilt', wavy_edge_left: 'wavy edge, left', wavy_edge_right: 'wavy edge, right',
+  wavy_edges_both: 'wavy edges, both', centre_buckle: 'centre buckle', quarter_buckle: 'quarter buckle',
+  herringbone_mixed: 'herringbone / mixed', unknown: 'unknown (too few valid fibres)',
+};
+const defectWords = (d) => DEFECT_WORDS[d] || d;
+
+function widthOf(p) {
+  const x = p.fibre_x_mm.filter((v) => v !== null);
+  if (x.length >= 2) return (x[x.length - 1] - x[0]) * x.length / (x.length - 1);
+  return page.widthMm;
+}
+
+let mapPending = false;
+function redraw() {
+  if (mapPending) return;
+  mapPending = true;
+  requestAnimationFrame(() => {
+    mapPending = false;
+    drawMap($('map'), page.rows, page.widthMm, 60);
+    const drawnAt = Date.now();
+    if (page.latest && page.latest._sent !== undefined && !page.latest._drawn) {
+      page.latest._drawn = true;
+      const ms = drawnAt - page.latest._sent + page.latest.bridge_us / 1000;
+      page.stats.drawn.push({ strip_id: page.latest.strip_id, interval: page.latest.interval, latency_ms: ms });
+      if (page.stats.drawn.length > 2000) page.stats.drawn.splice(0, 1000);
+    }
+    $('map-title').textContent = page.strip ? page.strip + (page.tail ? ' (tail out)' : '') : '';
+  });
+}
+
+function showLatest(p) {
+  page.latest = p;
+  $('p-interval').textContent = String(p.interval);
+  $('p-range').textContent = fixed(p.start_m, 1) + ' - ' + fixed(p.end_m, 1);
+  $('p-defect').textContent = defectWords(p.defect);
+  $('p-max').textContent = fixed(p.max_iunits, 1);
+  $('p-steep').textContent = fixed(p.max_steepness_pct, 2);
+  $('p-quality').textContent = fixed(p.quality * 100, 0);
+  $('p-coverage').textContent = fixed(p.coverage * 100, 0);
+  $('p-flags').textContent = p.quality_words.length ? p.quality_words.join(', ') : 'good';
+  const zones = $('zones');
+  zones.replaceChildren();
+  p.zone_iunits.forEach((v, z) => {
+    const d = document.createElement('div');
+    d.dataset.zone = String(z);
+    const label = document.createElement('span');
+    label.textContent = 'zone ' + (z + 1);
+    d.append(label, document.createTextNode(fixed(v, 1)));
+    zones.append(d);
+  });
+  const fibres = $('fibres');
+  fibres.replaceChildren();
+  p.iunits.forEach((v, j) => {
+    const d = document.createElement('div');
+    d.dataset.fibre = String(j);
+    d.textContent = j + ': ' + (v === null ? 'invalid' : v.toFixed(2));
+    fibres.append(d);
+  });
+  drawProfile(p);
+}
+
+function addProfile(p) {
+  if (p.strip_id !== page.strip) {
+    page.strip = p.strip_id;
+    page.rows = [];
+    page.tail = false;
+  }
+  const last = page.rows[page.rows.length - 1];
+  if (last && last.interval >= p.interval) return;  // already drawn (from the snapshot)
+  page.rows.push({ interval: p.interval, start_m: p.start_m, end_m: p.end_m, iunits: p.iunits });
+  if (page.rows.length > 6000) page.rows.splice(0, page.rows.length - 6000);
+  page.widthMm = widthOf(p) || page.widthMm;
+  p._sent = p.sent_unix_ms;
+  showLatest(p);
+  $('strip-id').textContent = p.strip_id;
+  $('position').textContent = fixed(p.end_m, 1);
+  redraw();
+}
+
+function showState(s) {
+  const line = s.line;
+  $('strip-id').textContent = line.strip_id || '-';
+  const st = $('strip-state');
+  st.textContent = line.strip_present ? 'rolling' : (line.strip_id ? 'tail out' : 'no strip');
+  st.className = 'tag' + (line.strip_present ? ' rolling' : '');
+  $('position').textContent = line.strip_id ? fixed(line.position_m, 1) : '-';
+  $('speed').textContent = line.speed_mps === null ? '-' : fixed(line.speed_mps * 60, 1);
+  $('profiles').textContent = String(line.profiles);
+  const body = $('services').tBodies[0];
+  body.replaceChildren();
+  for (const h of s.services) {
+    const tr = document.createElement('tr');
+    const cells = [h.service, h.host + ' (' + h.pid + ')', null, h.rate_per_s === null ? '-' : fixed(h.rate_per_s, 1),
+                   fixed(h.processing_p99_us / 1000, 2) + ' ms', fixed(h.latency_p99_us / 1000, 2) + ' ms', String(h.drops)];
+    cells.forEach((text, i) => {
+      const td = document.createElement('td');
+      if (i === 2) {
+        const tag = document.createElement('span');
+        tag.className = 'tag ' + h.state;
+        tag.textContent = h.state;
+        td.append(tag);
+        if (h.message) td.append(document.createTextNode(' ' + h.message));
+        td.className = 'text';
+      } else {
+        td.textContent = text;
+        if (i === 1) td.className = 'text';
+      }
+      tr.append(td);
+    });
+    body.append(tr);
+  }
+  const r = s.recorder;
+  const tag = $('rec-state');
+  if (!r) {
+    tag.textContent = 'not seen';
+    tag.className = 'tag';
+    $('rec-detail').textContent = 'no recorder status on flatsight/recorder/status';
+  } else {
+    tag.textContent = r.state;
+    tag.className = 'tag ' + r.state;
+    $('rec-detail').textContent = (r.file ? r.file + ', ' : '') + r.frames + ' frames, ' +
+      (r.bytes / 1e6).toFixed(1) + ' MB, ' + r.dropped + ' dropped' + (r.message ? ' - ' + r.message : '');
+  }
+}
+
+function applySnapshot(s) {
+  page.stats.snapshots++;
+  page.actions = s.config.actions;
+  $('rec-actions').hidden = !page.actions;
+  const cur = s.current;
+  page.strip = cur.strip_id;
+  page.tail = cur.tail;
+  page.rows = cur.rows;
+  if (cur.width_mm > 0) page.widthMm = cur.width_mm;
+  if (s.latest) {
+    page.widthMm = widthOf(s.latest) || page.widthMm;
+    showLatest(s.latest);
+  }
+  showState(s.state);
+  redraw();
+}
+
+// ---- events from the bridge; EventSource reconnects by itself after a dropped connection, and
+// this restarts it when the bridge refused it (a restart in progress, too many pages) ----
+
+let source = null;
+function connect() {
+  source = new EventSource('/api/events');
+  source.addEventListener('snapshot', (e) => { applySnapshot(JSON.parse(e.data)); setLink(true); });
+  source.addEventListener('profile', (e) => addProfile(JSON.parse(e.data)));
+  source.addEventListener('state', (e) => showState(JSON.parse(e.data)));
+  source.addEventListener('strip', (e) => {
+    const ev = JSON.parse(e.data);
+    if (ev.kind === 'head_in') {
+      page.strip = ev.strip_id; page.rows = []; page.tail = false;
+    } else if (ev.strip_id === page.strip) {
+      page.tail = true;
+      if (ev.width_mm > 0) page.widthMm = ev.width_mm;
+    }
+    redraw();
+  });
+  source.addEventListener('history', () => loadHistory());
+  source.onerror = () => {
+    setLink(false);
+    if (source.readyState === EventSource.CLOSED) {
+      page.stats.reconnects++;
+      setTimeout(connect, 3000);
+    }
+  };
+}
+function setLink(up) {
+  const l = $('link');
+  l.textContent = up ? 'live' : 'reconnecting';
+  l.className = 'tag ' + (up ? 'live' : 'down');
+  if (up) loadHistory();
+}
+
+// ---- history ----
+
+function fmtTime(ms) {
+  const d = new Date(ms);
+  const pad = (v) => String(v).padStart(2, '0');
+  return d.getFullYear() + '-' + pad(d.getMonth() + 1) + '-' + pad(d.getDate()) + ' ' + pad(d.getHours()) + ':' +
+    pad(d.getMinutes()) + ':' + pad(d.getSeconds());
+}
+
+async function loadHistory() {
+  let data;
+  try {
+    const r = await fetch('/api/strips');
+    data = await r.json();
+  } catch (err) {
+    return;
+  }
+  $('history-note').textContent = data.archive ? '' : 'No coil archive configured on the bridge (archive.path).';
+  const body = $('history').tBodies[0];
+  body.replaceChildren();
+  for (const s of data.strips) {
+    const tr = document.createElement('tr');
+    tr.dataset.strip = s.strip_id;
+    const defects = s.defects.map((d) => defectWords(d.defect) + ' ' + d.profiles).join(', ');
+    const cells = [s.strip_id + (s.complete ? '' : ' (no tail yet)'), fmtTime(s.head_unix_ms), fixed(s.length_m, 1),
+                   String(s.intervals), fixed(s.mean_abs_iunits, 1), fixed(s.max_iunits, 1), defects];
+    cells.forEach((text, i) => {
+      const td = document.createElement('td');
+      td.textContent = text;
+      if (i === 0 || i === 6) td.className = 'text';
+      tr.append(td);
+    });
+    const td = document.createElement('td');
+    const open = document.createElement('button');
+    open.type = 'button';
+    open.textContent = 'map';
+    open.addEventListener('click', () => openStrip(s));
+    const csv = document.createElement('a');
+    csv.href = '/api/strips/' + s.id + '/profiles.csv';
+    csv.textContent = 'CSV';
+    csv.setAttribute('download', '');
+    const png = document.createElement('a');
+    png.href = '/api/strips/' + s.id + '/map.png';
+    png.textContent = 'PNG';
+    png.target = '_blank';
+    td.append(open, ' ', csv, ' ', png);
+    tr.append(td);
+    body.append(tr);
+  }
+}
+
+async function openStrip(s) {
+  const r = await fetch('/api/strips/' + s.id);
+  if (!r.ok) return;
+  const data = await r.json();
+  $('viewer-title').textContent = 'Strip ' + s.strip_id + ': ' + fixed(s.length_m, 1) + ' m, ' + data.rows.length +
+    ' profiles, max ' + fixed(s.max_iunits, 1) + ' I-units';
+  $('viewer-csv').href = '/api/strips/' + s.id + '/profiles.csv';
+  $('viewer-png').href = '/api/strips/' + s.id + '/map.png';
+  $('viewer').hidden = false;
+  drawMap($('viewer-map'), data.rows, s.width_mm, 0);
+}
+
+// ---- recorder actions (only shown when the bridge has a token) ----
+
+async function recorder(action) {
+  let token = sessionStorage.getItem('flatsight-token');
+  if (!token) {
+    token = window.prompt('Token for recorder actions');
+    if (!token) return;
+  }
+  const r = await fetch('/api/recorder/' + action, { method: 'POST', headers: { Authorization: 'Bearer ' + token } });
+  const text = await r.text();
+  if (r.status === 403) sessionStorage.removeItem('flatsight-token');
+  else if (r.ok) sessionStorage.setItem('flatsight-token', token);
+  $('rec-message').textContent = r.ok ? action + ' sent' : 'refused: ' + text.trim();
+}
+
+window.addEventListener('DOMContentLoaded', () => {
+  $('rec-start').addEventListener('click', () => recorder('start'));
+  $('rec-stop').addEventListener('click', () => recorder('stop'));
+  $('viewer-close').addEventListener('click', () => { $('viewer').hidden = true; });
+  window.addEventListener('resize', () => { redraw(); drawProfile(page.latest); });
+  drawMap($('map'), [], 0, 60);
+  connect();
+});

@@ -6,11 +6,13 @@ add_library(flatsight_dds STATIC
   src/signals.cpp
   src/json.cpp
   src/topic_types.cpp
+  src/recording_player.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/idl_texts.inc)
 add_library(flatsight::dds ALIAS flatsight_dds)
 target_include_directories(flatsight_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flatsight_dds
-  PUBLIC flatsight::idl flatsight::common fastrtps fastcdr nlohmann_json::nlohmann_json Threads::Threads)
+  PUBLIC flatsight::idl flatsight::common flatsight::recording fastrtps fastcdr nlohmann_json::nlohmann_json
+         Threads::Threads)
 flatsight_set_warnings(flatsight_dds)
 
 # The IDL texts, embedded for the recordings' schemas (flatsight/dds/topic_types.hpp).

@@ -2,3 +2,7 @@ flatsight_add_test(NAME service_common_json SOURCES json_test.cpp
   LIBS flatsight::dds LABELS service)
 flatsight_add_test(NAME service_common_cdr SOURCES cdr_test.cpp
   LIBS flatsight::dds LABELS service)
+# RecordingPlayer (services/common): named with acquisition's recording sources, which play through it.
+flatsight_add_test(NAME service_acquisition_recording_player SOURCES recording_player_test.cpp
+  LIBS flatsight::dds flatsight::recording LABELS service)
+target_include_directories(service_acquisition_recording_player PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)

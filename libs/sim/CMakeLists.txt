@@ -6,6 +6,7 @@ add_library(flatsight_sim STATIC
   src/emulator.cpp
   src/render_kernels.cpp
   src/calibration_targets.cpp
+  src/evaluation_split.cpp
 )
 add_library(flatsight::sim ALIAS flatsight_sim)
 target_include_directories(flatsight_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

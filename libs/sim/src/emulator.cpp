@@ -770,6 +770,84 @@ struct StripEmulator::Impl {
         }
       }
     }
+
+    if (adv.stray.enabled) draw_stray<T>(stamp, img, g, amp, peak, nz, shot);
+  }
+
+  // Stray light shaped like the stripe (adverse.stray), from a random stream of its own.
+  template <class T>
+  void draw_stray(std::int64_t stamp, cv::Mat& img, const StripeGeometry& g,
+                  const std::vector<double>& amp, double peak, const std::int8_t*& nz, double shot) const {
+    const auto& y = sc.adverse.stray;
+    detail::Rng rng(detail::hash_keys(seed, static_cast<std::uint64_t>(stamp), 0x5354524159ULL));
+    int first = -1, last = -1;
+    for (int c = 0; c < W; ++c) {
+      if (!g.on_strip[c] || !std::isfinite(g.row[c])) continue;
+      if (first < 0) first = c;
+      last = c;
+    }
+    if (first < 0) return;
+    // "As bright as the stripe": the nominal stripe peak on the strip, at most a little above
+    // full scale (a thin line saturates over a pixel or two, not over the stripe's width).
+    const double ref = std::min(peak * sc.laser.strip_reflectance, 1.1 * max_dn);
+    auto column_in = [&](int c) { return c >= first && c <= last && g.on_strip[c] && std::isfinite(g.row[c]); };
+    const int lines = rng.poisson(y.lines_per_frame);
+    for (int k = 0; k < lines; ++k) {
+      const double len = y.line_length_px * rng.uniform(0.4, 1.6);
+      const int c0 = static_cast<int>(rng.uniform(first - 0.5 * len, last));
+      const double offset = rng.uniform(y.line_offset_min_px, y.line_offset_max_px);
+      const double sign = rng.uniform() < y.line_above_fraction ? -1.0 : 1.0;
+      const double slope = std::tan(rng.uniform(-y.line_slant_deg, y.line_slant_deg) * kPi / 180.0);
+      const double a = y.line_brightness * rng.uniform(0.8, 1.2) * ref;
+      const double sigma = y.line_sigma_px * rng.uniform(0.8, 1.25);
+      const bool dashed = rng.uniform() < y.line_dash_fraction;
+      const int dash = static_cast<int>(rng.uniform(4.0, 14.0));
+      const int c1 = c0 + static_cast<int>(len);
+      // Parallel to the stripe where the segment starts: its row follows the stripe's rows
+      // shifted by the offset (and tilted by the slant).
+      for (int c = std::max(c0, 0); c <= std::min(c1, W - 1); ++c) {
+        if (!column_in(c)) continue;
+        if (dashed && ((c - c0) / dash) % 2 == 1) continue;
+        const double mu = g.row[c] + sign * offset + slope * (c - c0);
+        const double taper = std::min(1.0, 0.25 + 0.75 * std::min(c - c0, c1 - c) / 6.0);
+        draw_profiles<T>(img, c, &mu, 1, sigma, a * taper, shot, nz);
+      }
+    }
+    const int specs_n = rng.poisson(y.specular_per_frame);
+    for (int k = 0; k < specs_n; ++k) {
+      const double len = std::max(8.0, y.specular_span * W * rng.uniform(0.4, 1.6));
+      const double cc = rng.uniform(first, last);
+      const double offset = rng.uniform(y.specular_offset_min_px, y.specular_offset_max_px);
+      const double sign = rng.uniform() < 0.3 ? -1.0 : 1.0;  // mostly below the stripe
+      const double rel = y.specular_brightness * rng.uniform(0.7, 1.25);
+      const double sigma = sc.laser.stripe_sigma_px * rng.uniform(1.0, 2.0);
+      const double wobble = rng.uniform(0.0, kTwoPi);
+      const int c0 = static_cast<int>(cc - 0.5 * len), c1 = static_cast<int>(cc + 0.5 * len);
+      for (int c = std::max(c0, 0); c <= std::min(c1, W - 1); ++c) {
+        if (!column_in(c) || !(amp[c] > 0.0)) continue;
+        const double u = static_cast<double>(c - c0) / std::max(1, c1 - c0);
+        const double env = std::min(1.0, std::min(u, 1.0 - u) / 0.1);  // fade in and out over 10 %
+        const double mu = g.row[c] + sign * offset * (1.0 + 0.15 * std::sin(kTwoPi * u + wobble));
+        draw_profiles<T>(img, c, &mu, 1, sigma, amp[c] * rel * env, shot, nz);
+      }
+    }
+    const int blobs = rng.poisson(y.blobs_per_frame);
+    for (int k = 0; k < blobs; ++k) {
+      const int cx = static_cast<int>(rng.uniform(first, last));
+      const double rad = y.blob_radius_px * rng.uniform(0.5, 1.5);
+      const double dy = rng.uniform(-y.blob_reach_px, y.blob_reach_px);
+      const double a = y.blob_brightness * rng.uniform(0.6, 1.2) * ref;
+      if (!column_in(cx)) continue;
+      const double cy = g.row[cx] + dy;
+      const int ext = static_cast<int>(std::ceil(3.0 * rad));
+      for (int r = std::max(0, static_cast<int>(cy) - ext); r <= std::min(H - 1, static_cast<int>(cy) + ext); ++r) {
+        T* row = img.ptr<T>(r);
+        for (int c = std::max(0, cx - ext); c <= std::min(W - 1, cx + ext); ++c) {
+          const double d2 = ((c - cx) * (c - cx) + (r - cy) * (r - cy)) / (rad * rad);
+          if (d2 < 9.0) add(row + c, a * std::exp(-0.5 * d2), max_dn);
+        }
+      }
+    }
   }
 
   IntervalTruth interval(double s0, double s1, int index) const {

@@ -419,6 +419,28 @@ void visit_scenario(V& v, Scenario& s) {
       x.number("exposure_us", a.motion_blur.exposure_us, 1.0, 100000.0);
       x.integer("samples", a.motion_blur.samples, 2, 64);
     });
+    w.section("stray", [&](auto& x) {
+      auto& y = a.stray;
+      x.boolean("enabled", y.enabled);
+      x.number("lines_per_frame", y.lines_per_frame, 0.0, 1000.0);
+      x.number("line_length_px", y.line_length_px, 1.0, 5000.0);
+      x.number("line_offset_min_px", y.line_offset_min_px, 0.0, 1000.0);
+      x.number("line_offset_max_px", y.line_offset_max_px, 0.0, 1000.0);
+      x.number("line_sigma_px", y.line_sigma_px, 0.2, 20.0);
+      x.number("line_above_fraction", y.line_above_fraction, 0.0, 1.0);
+      x.number("line_brightness", y.line_brightness, 0.0, 4.0);
+      x.number("line_slant_deg", y.line_slant_deg, 0.0, 45.0);
+      x.number("line_dash_fraction", y.line_dash_fraction, 0.0, 1.0);
+      x.number("specular_per_frame", y.specular_per_frame, 0.0, 100.0);
+      x.number("specular_offset_min_px", y.specular_offset_min_px, 0.0, 1000.0);
+      x.number("specular_offset_max_px", y.specular_offset_max_px, 0.0, 1000.0);
+      x.number("specular_brightness", y.specular_brightness, 0.0, 4.0);
+      x.number("specular_span", y.specular_span, 0.01, 1.0);
+      x.number("blobs_per_frame", y.blobs_per_frame, 0.0, 1000.0);
+      x.number("blob_radius_px", y.blob_radius_px, 0.3, 100.0);
+      x.number("blob_reach_px", y.blob_reach_px, 0.0, 1000.0);
+      x.number("blob_brightness", y.blob_brightness, 0.0, 4.0);
+    });
   });
 }
 
@@ -462,6 +484,17 @@ std::optional<std::string> Scenario::validate() const {
   if (speed.final_mps > speed.max_mps) {
     return expect("speed.final_mps", "at most speed.max_mps = " + format_double(speed.max_mps),
                   speed.final_mps);
+  }
+  if (adverse.stray.line_offset_min_px > adverse.stray.line_offset_max_px) {
+    return expect("adverse.stray.line_offset_min_px",
+                  "at most adverse.stray.line_offset_max_px = " + format_double(adverse.stray.line_offset_max_px),
+                  adverse.stray.line_offset_min_px);
+  }
+  if (adverse.stray.specular_offset_min_px > adverse.stray.specular_offset_max_px) {
+    return expect("adverse.stray.specular_offset_min_px",
+                  "at most adverse.stray.specular_offset_max_px = " +
+                      format_double(adverse.stray.specular_offset_max_px),
+                  adverse.stray.specular_offset_min_px);
   }
   if (integration.step_m > integration.length_m) {
     return expect("integration.step_m",

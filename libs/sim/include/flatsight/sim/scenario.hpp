@@ -188,6 +188,34 @@ struct MotionBlurSettings {
   int samples = 5;              ///< sub-exposures drawn
 };
 
+/// Stray light shaped like the stripe, randomised per frame in kind, placement and strength:
+/// thin line segments parallel to the stripe (scale edges, spark trails lit by the laser) at the
+/// stripe's own brightness, above and below it; strong second (specular) stripes; bright blobs
+/// touching the stripe. Every count is the mean of a Poisson draw per frame; every placement
+/// and strength is drawn uniformly in the given range. Drawn from a random stream of its own,
+/// so that switching it on leaves every other condition's pixels as they were.
+struct StraySettings {
+  bool enabled = false;
+  double lines_per_frame = 3.0;      ///< thin segments parallel to the stripe
+  double line_length_px = 150.0;     ///< mean length (drawn in [0.4, 1.6] x this)
+  double line_offset_min_px = 4.0;   ///< distance from the stripe centre, drawn in [min, max]
+  double line_offset_max_px = 40.0;
+  double line_sigma_px = 0.6;        ///< Gaussian profile across a segment (thin)
+  double line_above_fraction = 0.5;  ///< probability that a segment lies above the stripe
+  double line_brightness = 1.0;      ///< peak relative to the stripe's peak there, x [0.8, 1.2]
+  double line_slant_deg = 0.0;       ///< largest angle to the stripe (0: parallel)
+  double line_dash_fraction = 0.0;   ///< probability that a segment is broken into dashes
+  double specular_per_frame = 0.0;   ///< second stripes following the stripe at an offset
+  double specular_offset_min_px = 8.0;
+  double specular_offset_max_px = 40.0;
+  double specular_brightness = 0.8;  ///< peak relative to the stripe, x [0.7, 1.25]
+  double specular_span = 0.3;        ///< mean length, fraction of the image width
+  double blobs_per_frame = 0.0;      ///< blobs centred within blob_reach_px of the stripe
+  double blob_radius_px = 4.0;       ///< mean radius (drawn in [0.5, 1.5] x this)
+  double blob_reach_px = 6.0;
+  double blob_brightness = 1.0;      ///< peak relative to the stripe, x [0.6, 1.2]
+};
+
 /// All adverse conditions; each is off by default and can be switched on and scaled.
 struct AdverseSettings {
   AmbientSettings ambient;
@@ -198,6 +226,7 @@ struct AdverseSettings {
   HazeSettings haze;
   DegradationSettings laser_degradation;
   MotionBlurSettings motion_blur;
+  StraySettings stray;
 };
 
 /// A complete scenario.

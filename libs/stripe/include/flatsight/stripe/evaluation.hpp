@@ -21,6 +21,9 @@ struct AccuracyStats {
   long long over_1px = 0;          ///< compared columns with |error| > 1 px (false points included)
   long long false_points = 0;      ///< reported with no truth, or |error| > outlier_px
   long long missing = 0;           ///< visible columns without a reported row
+  long long bridged = 0;           ///< filled (bridged) columns with a true row (add(result, ...))
+  long long bridged_over_2px = 0;  ///< of those, |error| > 2 px
+  long long frames = 0;            ///< frames added
   double sum_sq_inliers = 0.0;
   long long inliers = 0;
   double max_abs_inlier = 0.0;
@@ -30,6 +33,16 @@ struct AccuracyStats {
   /// (columns in a laser gap have a true row but need not be reported).
   void add(const std::vector<float>& rows, const std::vector<double>& truth,
            const std::vector<bool>& visible = {});
+  /// The same from an extraction result: also counts the filled (bridged) columns and how many
+  /// of them are more than 2 px off.
+  void add(const ExtractionResult& result, const std::vector<double>& truth,
+           const std::vector<bool>& visible = {});
+  /// Adds another set of counts (combined figures over several conditions).
+  void merge(const AccuracyStats& other);
+  /// Fraction of the visible columns reported (1 - missing / visible; 1 without visible columns).
+  [[nodiscard]] double found_fraction() const;
+  /// Percentage of the bridged columns more than 2 px off.
+  [[nodiscard]] double bridged_over_2px_percent() const;
   /// RMS error of the inliers (px).
   [[nodiscard]] double rms_px() const;
   /// Percentage of compared columns off by more than 1 px.

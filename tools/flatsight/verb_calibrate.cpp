@@ -31,7 +31,9 @@ struct IntrinsicArgs {
   bool json = false;
   bool tangential = false;
   bool no_k3 = false;
-  double max_edge_width_px = 4.0;
+  double warn_edge_width_ratio = 0.14;
+  double max_edge_width_ratio = 0.20;
+  double max_edge_width_px = 0.0;
 };
 
 struct LaserArgs {
@@ -79,6 +81,8 @@ int run_intrinsic(const IntrinsicArgs& a) {
     return 2;
   }
   geometry::DetectionOptions det;
+  det.warn_edge_width_ratio = a.warn_edge_width_ratio;
+  det.max_edge_width_ratio = a.max_edge_width_ratio;
   det.max_edge_width_px = a.max_edge_width_px;
   if (!det.validate(&why)) {
     std::fprintf(stderr, "calibrate intrinsic: %s\n", why.c_str());
@@ -90,9 +94,15 @@ int run_intrinsic(const IntrinsicArgs& a) {
     const cv::Mat img = read_image(a.images[i]);
     views.push_back(geometry::detect_chessboard(img, board, det, a.images[i]));
     const auto& v = views.back();
+    const std::string what = v.status != geometry::ViewStatus::used ? v.reason
+                             : v.warning.empty()                    ? "board found"
+                                                                    : "board found, " + v.warning;
     std::fprintf(stderr, "calibrate: [%zu/%zu] %s: %s\n", i + 1, n, a.images[i].c_str(),
-                 v.status == geometry::ViewStatus::used ? "board found" : v.reason.c_str());
+                 what.c_str());
   }
+  std::size_t soft = 0;
+  for (const auto& v : views)
+    if (v.status == geometry::ViewStatus::used && !v.warning.empty()) ++soft;
   geometry::IntrinsicOptions opt;
   opt.tangential = a.tangential;
   opt.k3 = !a.no_k3;
@@ -121,6 +131,8 @@ int run_intrinsic(const IntrinsicArgs& a) {
                    {"square_mm", fmt("%.4f", a.square_mm)},
                    {"tangential", a.tangential ? "true" : "false"},
                    {"k3", a.no_k3 ? "false" : "true"},
+                   {"warn_edge_width_ratio", fmt("%.3f", a.warn_edge_width_ratio)},
+                   {"max_edge_width_ratio", fmt("%.3f", a.max_edge_width_ratio)},
                    {"max_edge_width_px", fmt("%.3f", a.max_edge_width_px)}};
   data.source = "flatsight calibrate intrinsic";
   try {
@@ -135,6 +147,7 @@ int run_intrinsic(const IntrinsicArgs& a) {
     j["rms_px"] = r.rms_px;
     j["views_used"] = r.used.size();
     j["views_rejected"] = views.size() - r.used.size();
+    j["views_soft"] = soft;
     j["image_width"] = r.image_size.width;
     j["image_height"] = r.image_size.height;
     j["fx"] = r.intrinsics.fx;
@@ -152,18 +165,26 @@ int run_intrinsic(const IntrinsicArgs& a) {
     std::size_t u = 0;
     for (std::size_t i = 0; i < views.size(); ++i) {
       json v{{"file", views[i].name}, {"status", geometry::to_string(views[i].status)}};
+      if (!views[i].detector.empty()) {
+        v["detector"] = views[i].detector;
+        v["edge_width_px"] = views[i].edge_width_px;
+        v["square_px"] = views[i].square_px;
+        v["edge_width_ratio"] = views[i].edge_width_ratio;
+      }
       if (views[i].status == geometry::ViewStatus::used && u < r.used.size() &&
           r.used[u] == static_cast<int>(i))
         v["rms_px"] = r.per_view_rms_px[u++];
       else
         v["reason"] = views[i].reason;
+      if (!views[i].warning.empty()) v["warning"] = views[i].warning;
       vs.push_back(v);
     }
     j["views"] = vs;
     std::printf("%s\n", j.dump(2).c_str());
   } else {
-    std::printf("intrinsic calibration: %zu views used, %zu rejected, image %dx%d\n", r.used.size(),
-                views.size() - r.used.size(), r.image_size.width, r.image_size.height);
+    std::printf("intrinsic calibration: %zu views used (%zu of them soft), %zu rejected, image %dx%d\n",
+                r.used.size(), soft, views.size() - r.used.size(), r.image_size.width,
+                r.image_size.height);
     std::printf("  RMS re-projection error  %.4f px\n", r.rms_px);
     std::printf("  fx %.3f  fy %.3f  cx %.3f  cy %.3f  (px; std %.3f %.3f %.3f %.3f)\n",
                 r.intrinsics.fx, r.intrinsics.fy, r.intrinsics.cx, r.intrinsics.cy,
@@ -174,7 +195,8 @@ int run_intrinsic(const IntrinsicArgs& a) {
     std::size_t u = 0;
     for (std::size_t i = 0; i < views.size(); ++i) {
       if (u < r.used.size() && r.used[u] == static_cast<int>(i))
-        std::printf("    %-40s %.4f px\n", views[i].name.c_str(), r.per_view_rms_px[u++]);
+        std::printf("    %-40s %.4f px%s\n", views[i].name.c_str(), r.per_view_rms_px[u++],
+                    views[i].warning.empty() ? "" : "  (soft)");
       else
         std::printf("    %-40s rejected: %s\n", views[i].name.c_str(), views[i].reason.c_str());
     }
@@ -335,8 +357,8 @@ void add_calibrate_verb(CLI::App& app, int& exit_code) {
   CLI::App* in = cal->add_subcommand(
       "intrinsic",
       "Intrinsic calibration (camera matrix, distortion) from checkerboard images. Views where the "
-      "board is not found, blurred or cut are listed and skipped. Writes a calibration file "
-      "without laser plane.");
+      "board is not found, blurred or cut are listed and skipped; soft views are used and listed "
+      "with a warning. Writes a calibration file without laser plane.");
   in->add_option("--board", ia->board, "Board type (chessboard)")->capture_default_str();
   in->add_option("--cols", ia->cols, "Inner corners along the board's rows (e.g. 16 for 17 squares)")
       ->required();
@@ -347,8 +369,17 @@ void add_calibrate_verb(CLI::App& app, int& exit_code) {
   in->add_flag("--json", ia->json, "Print one JSON object instead of text");
   in->add_flag("--tangential", ia->tangential, "Also estimate tangential distortion p1, p2");
   in->add_flag("--no-k3", ia->no_k3, "Fix k3 = 0 (few views or a narrow lens)");
+  in->add_option("--warn-edge-width-ratio", ia->warn_edge_width_ratio,
+                 "Views whose mean edge width (10-90 %) exceeds this fraction of the square side "
+                 "in the image are used but listed as soft")
+      ->capture_default_str();
+  in->add_option("--max-edge-width-ratio", ia->max_edge_width_ratio,
+                 "Views whose mean edge width exceeds this fraction of the square side are "
+                 "rejected as blurred")
+      ->capture_default_str();
   in->add_option("--max-edge-width-px", ia->max_edge_width_px,
-                 "Views whose mean edge width (10-90 %) exceeds this are rejected as blurred")
+                 "Also reject as blurred views whose mean edge width exceeds this many pixels "
+                 "(0 = no absolute limit)")
       ->capture_default_str();
   in->add_option("images", ia->images, "Checkerboard images (grey or colour, 8/16 bit)")
       ->required()

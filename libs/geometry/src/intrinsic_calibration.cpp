@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include <opencv2/calib3d.hpp>
@@ -49,7 +50,10 @@ bool ChessboardSpec::validate(std::string* error) const {
 }
 
 bool DetectionOptions::validate(std::string* error) const {
-  if (!(max_edge_width_px > 0.0)) return fail(error, "max_edge_width_px: expected > 0");
+  if (!(warn_edge_width_ratio > 0.0)) return fail(error, "warn_edge_width_ratio: expected > 0");
+  if (!(max_edge_width_ratio >= warn_edge_width_ratio))
+    return fail(error, "max_edge_width_ratio: expected >= warn_edge_width_ratio");
+  if (!(max_edge_width_px >= 0.0)) return fail(error, "max_edge_width_px: expected >= 0 (0 = none)");
   if (!(border_px >= 0.0)) return fail(error, "border_px: expected >= 0");
   if (!(min_corner_fraction > 0.0 && min_corner_fraction <= 1.0))
     return fail(error, "min_corner_fraction: expected (0, 1]");
@@ -98,10 +102,35 @@ ViewDetection detect_chessboard(const cv::Mat& image, const ChessboardSpec& boar
     const double scale = std::min(1.0, kDetectMaxSide / std::max(grey.cols, grey.rows));
     cv::Mat small = grey;
     if (scale < 1.0) cv::resize(grey, small, cv::Size(), scale, scale, cv::INTER_AREA);
+    // Each detector misses boards the others find (OpenCV's sample views left04 and left05 are
+    // found only on a normalised image or by the quad detector), so they are tried in turn. The
+    // quad detector, with OpenCV's default flags, comes last: it is the slowest on an image
+    // showing a board of another size. Its fast check is not used: it rejects views that the
+    // detector itself finds (calibration_img_9 of the real set).
+    struct Attempt {
+      const char* detector;
+      bool sector;
+      int flags;
+    };
+    static constexpr Attempt kAttempts[] = {
+        {"sector", true, 0},
+        {"sector", true, cv::CALIB_CB_NORMALIZE_IMAGE},
+        {"sector", true, cv::CALIB_CB_EXHAUSTIVE},
+        {"quad", false, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE},
+    };
     std::vector<cv::Point2f> corners;
-    bool found = cv::findChessboardCornersSB(small, pattern, corners, 0);
-    if (!found) found = cv::findChessboardCornersSB(small, pattern, corners, cv::CALIB_CB_EXHAUSTIVE);
-    if (!found || static_cast<int>(corners.size()) != expected) {
+    bool found = false;
+    for (const Attempt& a : kAttempts) {
+      corners.clear();
+      found = a.sector ? cv::findChessboardCornersSB(small, pattern, corners, a.flags)
+                       : cv::findChessboardCorners(small, pattern, corners, a.flags);
+      found = found && static_cast<int>(corners.size()) == expected;
+      if (found) {
+        v.detector = a.detector;
+        break;
+      }
+    }
+    if (!found) {
       v.status = ViewStatus::not_found;
       v.reason = "board of " + std::to_string(board.cols) + "x" + std::to_string(board.rows) +
                  " inner corners not found";
@@ -111,15 +140,16 @@ ViewDetection detect_chessboard(const cv::Mat& image, const ChessboardSpec& boar
       p = (p + cv::Point2f(0.5f, 0.5f)) * static_cast<float>(1.0 / scale) - cv::Point2f(0.5f, 0.5f);
     // Refinement window: a third of the smallest corner spacing keeps the window inside the two
     // squares adjacent to each corner.
-    double spacing = 1e9;
+    std::vector<double> spacings;
     for (int r = 0; r < board.rows; ++r)
       for (int c = 0; c + 1 < board.cols; ++c)
-        spacing = std::min<double>(spacing, cv::norm(corners[r * board.cols + c + 1] -
-                                                     corners[r * board.cols + c]));
+        spacings.push_back(cv::norm(corners[r * board.cols + c + 1] - corners[r * board.cols + c]));
     for (int r = 0; r + 1 < board.rows; ++r)
       for (int c = 0; c < board.cols; ++c)
-        spacing = std::min<double>(spacing, cv::norm(corners[(r + 1) * board.cols + c] -
-                                                     corners[r * board.cols + c]));
+        spacings.push_back(cv::norm(corners[(r + 1) * board.cols + c] - corners[r * board.cols + c]));
+    const double spacing = *std::min_element(spacings.begin(), spacings.end());
+    std::nth_element(spacings.begin(), spacings.begin() + spacings.size() / 2, spacings.end());
+    v.square_px = spacings[spacings.size() / 2];
     const int half = options.subpix_half_window_px > 0
                          ? options.subpix_half_window_px
                          : std::clamp(static_cast<int>(spacing / 3.0), 3, 15);
@@ -132,13 +162,30 @@ ViewDetection detect_chessboard(const cv::Mat& image, const ChessboardSpec& boar
                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-4));
     const cv::Scalar sharp = cv::estimateChessboardSharpness(grey, pattern, corners);
     v.edge_width_px = sharp[0];
-    if (!(sharp[0] <= options.max_edge_width_px)) {
+    v.edge_width_ratio = v.square_px > 0.0 ? v.edge_width_px / v.square_px : INFINITY;
+    char buf[200];
+    if (!(v.edge_width_ratio <= options.max_edge_width_ratio)) {
       v.status = ViewStatus::blurred;
-      char buf[160];
-      std::snprintf(buf, sizeof buf, "blurred (edge width %.2f px > %.2f px)", sharp[0],
+      std::snprintf(buf, sizeof buf,
+                    "blurred (edge width %.2f px = %.3f of the %.1f px squares > %.3f)",
+                    v.edge_width_px, v.edge_width_ratio, v.square_px, options.max_edge_width_ratio);
+      v.reason = buf;
+      return v;
+    }
+    if (options.max_edge_width_px > 0.0 && !(v.edge_width_px <= options.max_edge_width_px)) {
+      v.status = ViewStatus::blurred;
+      std::snprintf(buf, sizeof buf, "blurred (edge width %.2f px > %.2f px)", v.edge_width_px,
                     options.max_edge_width_px);
       v.reason = buf;
       return v;
+    }
+    if (v.edge_width_ratio > options.warn_edge_width_ratio) {
+      std::snprintf(buf, sizeof buf,
+                    "soft (edge width %.2f px = %.3f of the %.1f px squares > %.3f): its corners "
+                    "are less precise; larger squares in the image or a sharper focus help",
+                    v.edge_width_px, v.edge_width_ratio, v.square_px,
+                    options.warn_edge_width_ratio);
+      v.warning = buf;
     }
     const double b = options.border_px + half;
     for (int r = 0; r < board.rows; ++r)
@@ -155,6 +202,7 @@ ViewDetection detect_chessboard(const cv::Mat& image, const ChessboardSpec& boar
                  std::to_string(v.image_points.size()) + " of " + std::to_string(expected) + ")";
       v.image_points.clear();
       v.object_points.clear();
+      v.warning.clear();
       return v;
     }
     v.status = ViewStatus::used;

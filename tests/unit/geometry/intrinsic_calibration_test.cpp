@@ -143,12 +143,46 @@ TEST_CASE("a blurred view is rejected as blurred", "[geometry]") {
   INFO(v.reason);
   CHECK((v.status == ViewStatus::blurred || v.status == ViewStatus::not_found));
   if (v.status == ViewStatus::blurred) CHECK(v.reason.find("blurred") != std::string::npos);
-  // A milder blur that detection survives must be flagged by the sharpness test.
+  // A milder blur (edge width 5.5 px on 37 px squares, ratio 0.15) is used but flagged as soft.
   opt.blur_sigma_px = 1.8;
   const auto t2 = renderer().render_checkerboard(spec, pose, opt);
   const auto v2 = geometry::detect_chessboard(t2.image, board_of(spec), {}, "blurred2.png");
-  INFO(v2.reason << " edge width " << v2.edge_width_px);
-  CHECK(v2.status == ViewStatus::blurred);
+  INFO(v2.reason << " edge width " << v2.edge_width_px << " ratio " << v2.edge_width_ratio);
+  CHECK(v2.status == ViewStatus::used);
+  CHECK(v2.warning.find("soft") != std::string::npos);
+  // The sharp view (0.6 px optics) carries no warning.
+  const auto t3 = renderer().render_checkerboard(spec, pose, {});
+  const auto v3 = geometry::detect_chessboard(t3.image, board_of(spec), {}, "sharp.png");
+  CHECK(v3.status == ViewStatus::used);
+  CHECK(v3.warning.empty());
+}
+
+TEST_CASE("the blur check is relative to the squares' size in the image", "[geometry]") {
+  const sim::CheckerboardSpec spec;
+  const auto pose = sim::checkerboard_poses(true_camera(), spec, 1, 9).front();
+  sim::TargetImageOptions opt;
+  opt.blur_sigma_px = 1.2;
+  const auto t = renderer().render_checkerboard(spec, pose, opt);
+  const auto v = geometry::detect_chessboard(t.image, board_of(spec), {}, "soft.png");
+  REQUIRE(v.status == ViewStatus::used);
+  // The square side is the median distance of neighbouring corners.
+  CHECK(v.square_px > 30.0);
+  CHECK(v.square_px < 45.0);
+  CHECK(v.edge_width_ratio == Approx(v.edge_width_px / v.square_px));
+  // The same view, shrunk to half its size: the same blur in pixels is twice as wide relative to
+  // the squares, and the view is rejected.
+  cv::Mat half;
+  cv::resize(t.image, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::GaussianBlur(half, half, cv::Size(0, 0), 1.2);
+  const auto h = geometry::detect_chessboard(half, board_of(spec), {}, "half.png");
+  INFO(h.reason << " edge width " << h.edge_width_px << " ratio " << h.edge_width_ratio);
+  CHECK(h.status == ViewStatus::blurred);
+  CHECK(h.reason.find("of the") != std::string::npos);
+  // An absolute limit in pixels, when asked for, rejects too.
+  geometry::DetectionOptions strict;
+  strict.max_edge_width_px = 0.9 * v.edge_width_px;
+  const auto s = geometry::detect_chessboard(t.image, board_of(spec), strict, "strict.png");
+  CHECK(s.status == ViewStatus::blurred);
 }
 
 TEST_CASE("an image without a board is rejected as not found", "[geometry]") {

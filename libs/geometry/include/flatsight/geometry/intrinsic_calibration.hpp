@@ -1,5 +1,5 @@
 #pragma once
-/// Intrinsic calibration from checkerboard views (OpenCV findChessboardCornersSB to find the board,
+/// Intrinsic calibration from checkerboard views (OpenCV's detectors to find the board,
 /// cornerSubPix to refine the corners, calibrateCamera), with each rejected view given a reason.
 
 #include <string>
@@ -22,10 +22,24 @@ struct ChessboardSpec {
 };
 
 /// How views are screened.
+///
+/// Sharpness is OpenCV's estimateChessboardSharpness: the mean 10-90 % rise width of the board's
+/// edges, pixels. A good camera gives 2.5-4.5 px whatever the board's distance, so the width in
+/// pixels alone says little about the corners; what degrades them is the blur relative to the
+/// squares (the edges of a square eat into it and the saddle of each corner flattens). The blur
+/// check is therefore on the ratio edge width / square side in the image (the median distance
+/// between neighbouring corners, pixels). For a Gaussian blur of sigma s on an ideal edge the
+/// width is 2.56 s.
 struct DetectionOptions {
-  /// A view is "blurred" when OpenCV's estimateChessboardSharpness (mean 10-90 % edge rise width,
-  /// pixels) exceeds this.
-  double max_edge_width_px = 4.0;
+  /// Above this ratio (edge width / square side) the view is still used but carries a warning
+  /// ("soft"). OpenCV's sample views (a soft 640x480 camera, edge width 3.6-4.3 px on squares of
+  /// 32-45 px) are at 0.08-0.12.
+  double warn_edge_width_ratio = 0.14;
+  /// Above this ratio the view is rejected as "blurred" (OpenCV's sample views blurred with a
+  /// Gaussian of sigma 3 px are at 0.19-0.26, with sigma 4 px at 0.26-0.33).
+  double max_edge_width_ratio = 0.20;
+  /// An absolute limit on the edge width, pixels, rejecting as "blurred" too; 0 = none.
+  double max_edge_width_px = 0.0;
   /// Corners closer than this to the image border are dropped (their refinement window is cut).
   double border_px = 4.0;
   /// A found board keeping fewer than this fraction of its corners is "too few corners".
@@ -53,10 +67,21 @@ struct ViewDetection {
   std::vector<cv::Point2f> image_points;   ///< refined corners, pixels (centres at integers)
   std::vector<cv::Point3f> object_points;  ///< the same corners on the board, mm (z = 0)
   double edge_width_px = 0.0;              ///< sharpness measure (smaller is sharper)
+  double square_px = 0.0;                  ///< median distance of neighbouring corners, pixels
+  double edge_width_ratio = 0.0;           ///< edge_width_px / square_px
+  /// Non-empty when the view is used but soft (edge width ratio above warn_edge_width_ratio).
+  std::string warning;
+  /// Which detector found the board: "sector" (findChessboardCornersSB, plain, then with a
+  /// normalised image, then exhaustive) or "quad" (findChessboardCorners, adaptive threshold);
+  /// empty when not found.
+  std::string detector;
 };
 
 /// Detects the board in one image (8- or 16-bit, grey or colour). Never throws for image content;
-/// an empty image gives status unreadable.
+/// an empty image gives status unreadable. The detectors are tried in turn until one finds the
+/// board: OpenCV's sector-based detector (plain, on a histogram-normalised image, exhaustive),
+/// then OpenCV's quad detector (adaptive threshold, normalised image), each on a copy of at most
+/// 800 pixels a side; the corners then are refined on the full-resolution image.
 ViewDetection detect_chessboard(const cv::Mat& image, const ChessboardSpec& board,
                                 const DetectionOptions& options, const std::string& name);
 

@@ -20,7 +20,8 @@ add_executable(flatsight
   verb_simulate.cpp
   verb_calibrate.cpp
   verb_chain.cpp
-  verb_recording.cpp)
+  verb_recording.cpp
+  verb_archive.cpp)
 target_include_directories(flatsight PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flatsight PRIVATE
   flatsight::dds
@@ -34,6 +35,7 @@ target_link_libraries(flatsight PRIVATE
   flatsight::pipeline
   flatsight_integration_shell
   flatsight_recording_tools
+  flatsight::hmi_bridge_archive
   opencv_imgcodecs)
 flatsight_set_warnings(flatsight)
 

@@ -20,6 +20,7 @@ add_library(flatsight_acquisition STATIC
   src/video_camera.cpp
   src/modbus_speed.cpp
   src/sources.cpp
+  src/recording_sources.cpp
   src/service.cpp)
 add_library(flatsight::acquisition ALIAS flatsight_acquisition)
 target_include_directories(flatsight_acquisition PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "flatsight/common/config.hpp"
+#include "flatsight/dds/recording_player.hpp"
 
 namespace flatsight::acquisition {
 
@@ -27,7 +28,7 @@ ConfigLoad load_config(const common::Config& root, const std::string& base_dir) 
 
   const auto camera = root.section("camera");
   auto& cam = c.camera;
-  cam.source = camera.choice("source", cam.source, {"emulator", "aravis", "video"});
+  cam.source = camera.choice("source", cam.source, {"emulator", "aravis", "video", "recording"});
   cam.frames_per_m = camera.number("frames_per_m", cam.frames_per_m, 0.0, 10000.0);
   cam.rate_hz = camera.number("rate_hz", cam.rate_hz, 0.01, 100000.0);
   cam.min_rate_hz = camera.number("min_rate_hz", cam.min_rate_hz, 0.01, 100000.0);
@@ -63,8 +64,29 @@ ConfigLoad load_config(const common::Config& root, const std::string& base_dir) 
     cam.video.device = resolve(cam.video.device, base_dir);
   }
 
+  const auto recording = camera.section("recording");
+  auto& rec = cam.recording;
+  rec.file = resolve(recording.string("file", ""), base_dir);
+  const std::string rate = recording.string("rate", "1");
+  std::string rate_error;
+  if (!dds::parse_playback_rate(rate, rec.rate, rec.max, &rate_error)) {
+    recording.fail("rate", "a rate factor > 0 or 'max'", "'" + rate + "'");
+  }
+  rec.loop = recording.boolean("loop", rec.loop);
+  rec.flow_window = static_cast<int>(recording.integer("flow_window", rec.flow_window, 0, 64));
+  rec.credit_timeout_s = recording.number("credit_timeout_s", rec.credit_timeout_s, 0.001, 3600.0);
+  if (cam.source == "recording" && rec.file.empty()) {
+    recording.fail("file", "a recording file (MCAP) for camera.source 'recording'", "none");
+  }
+
   const auto speed = root.section("speed");
-  c.speed.source = speed.choice("source", c.speed.source, {"emulator", "modbus", "none"});
+  c.speed.source = speed.choice("source", c.speed.source, {"emulator", "modbus", "none", "recording"});
+  c.speed.recording_file = resolve(speed.section("recording").string("file", ""), base_dir);
+  if (c.speed.source == "recording" && c.speed.recording_file.empty() && rec.file.empty()) {
+    speed.section("recording")
+        .fail("file", "a recording file (MCAP) for speed.source 'recording' (or camera.recording.file)", "none");
+  }
+  if (c.speed.source == "recording" && c.speed.recording_file.empty()) c.speed.recording_file = rec.file;
   c.speed.poll_hz = speed.number("poll_hz", c.speed.poll_hz, 0.1, 1000.0);
   const auto modbus = speed.section("modbus");
   auto& m = c.speed.modbus;

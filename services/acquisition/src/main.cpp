@@ -2,12 +2,15 @@
 // flatsight/frames and flatsight/speed, the frame rate following the strip speed.
 #include <CLI/CLI.hpp>
 
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <thread>
 
 #include <flatsight/idl/SpeedSamplePubSubTypes.h>
+#include <flatsight/idl/StripProfilePubSubTypes.h>
 
 #include "flatsight/acquisition/config.hpp"
 #include "flatsight/acquisition/service.hpp"
@@ -77,6 +80,17 @@ void publish_status(const acq::Status& s, FrameRateMeter& meter, fsdds::HealthPu
   health.set_counter("speed_mmps",
                      s.speed_mps > 0.0 ? static_cast<std::uint64_t>(s.speed_mps * 1000.0 + 0.5) : 0);
   health.set_counter("write_failures", c.write_failures);
+  if (s.playback) {
+    const auto& p = s.playback_state.progress;
+    health.set_counter("playback_active", s.playback_state.active ? 1 : 0);
+    health.set_counter("playback_passes", p.passes);
+    health.set_counter("playback_position_ms", p.position_ns / 1'000'000);
+    health.set_counter("playback_duration_ms", p.duration_ns / 1'000'000);
+    health.set_counter("playback_frames_undecodable", p.frames_undecodable);
+    health.set_counter("playback_samples_undecodable", p.samples_undecodable);
+    health.set_counter("playback_credit_timeouts", p.credit_timeouts);
+    health.set_counter("playback_schedule_resets", p.schedule_resets);
+  }
   health.set_state(s.state, s.message);
 }
 
@@ -94,6 +108,7 @@ int main(int argc, char** argv) {
   std::string profiles;
   double wait_for_readers_s = 0.0;
   int frame_readers = 1, speed_readers = 1;
+  bool exit_when_played = false;
   app.add_option("--config", config_file, "configuration file (e.g. deploy/config/acquisition.yaml)")
       ->required();
   app.add_option("--domain", domain, "DDS domain (default: $FLATSIGHT_DOMAIN, else 0)")
@@ -112,6 +127,9 @@ int main(int argc, char** argv) {
                  "with --wait-for-readers: the readers flatsight/speed must have (default 1, the integration; "
                  "a recording with flatsight echo that must hold the first sample adds one)")
       ->check(CLI::Range(1, 64));
+  app.add_flag("--exit-when-played", exit_when_played,
+               "with a recording source (camera.source or speed.source 'recording', no loop): exit 0 once the "
+               "recording has been played to its end (after 1 s for the last samples to reach their readers)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -161,17 +179,41 @@ int main(int argc, char** argv) {
     // The sources come after the DDS entities, so that the emulator's scenario time 0 is close
     // to when frames start flowing rather than before the participant's set-up.
     acq::Sources sources = acq::make_sources(config, &error);
-    if (!sources.camera) {
+    if (!sources.camera && !sources.playback) {
       std::fprintf(stderr, "flatsight-acquisition: %s\n", error.c_str());
+      return 2;
+    }
+    for (const auto& warning : sources.warnings) {
+      std::fprintf(stderr, "flatsight-acquisition: WARNING: %s\n", warning.c_str());
+    }
+    if (exit_when_played && (!sources.playback || config.camera.recording.loop)) {
+      std::fprintf(stderr, "flatsight-acquisition: --exit-when-played needs a recording source without loop\n");
       return 2;
     }
     fsdds::HealthPublisher health(*participant, "acquisition",
                                   std::chrono::milliseconds(config.health_period_ms));
-    const std::string camera_name = sources.camera->name();
-    const std::string speed_name = sources.speed ? sources.speed->name() : "none";
+    const std::string camera_name = sources.camera ? sources.camera->name() : sources.playback->name();
+    const std::string speed_name = sources.speed                                   ? sources.speed->name()
+                                   : sources.playback && sources.playback->plays_speed() ? sources.playback->name()
+                                                                                         : "none";
     acq::AcquisitionService service(config.camera, config.speed, std::move(sources.camera),
                                     std::move(sources.speed), outputs, &health.processing(),
-                                    &health.latency());
+                                    &health.latency(), std::move(sources.playback));
+    // Flow control of a playback at rate max: the extraction's strip profile of a frame is its
+    // credit (one per frame it processed; a frame it skipped is acknowledged by the next one's).
+    std::unique_ptr<fsdds::Reader<flatsight::idl::StripProfilePubSubType>> credits;
+    std::atomic<bool> credits_stop{false};
+    std::thread credits_thread;
+    if (service.wants_frame_credits()) {
+      credits = std::make_unique<fsdds::Reader<flatsight::idl::StripProfilePubSubType>>(
+          *participant, fsdds::kStripProfilesTopic, 256);
+      credits_thread = std::thread([&] {
+        while (!credits_stop.load()) {
+          auto item = credits->pop_for(std::chrono::milliseconds(100));
+          if (item) service.acknowledge_frame(item->sample.frame_seq());
+        }
+      });
+    }
     FrameRateMeter meter;
     health.on_report([&service, &meter, &outputs](fsdds::HealthPublisher& h) {
       publish_status(service.status(), meter, h);
@@ -182,15 +224,41 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "flatsight-acquisition: domain %d, camera %s, speed %s\n", participant->domain(),
                  camera_name.c_str(), speed_name.c_str());
     service.start();
-    while (!signals.wait_for(std::chrono::milliseconds(500))) {
+    bool played = false;
+    while (!signals.wait_for(std::chrono::milliseconds(exit_when_played ? 100 : 500))) {
+      if (!exit_when_played) continue;
+      const auto s = service.status();
+      if (!s.playback_state.active) {
+        played = true;
+        break;
+      }
     }
-    std::fprintf(stderr, "flatsight-acquisition: signal %d, stopping\n", signals.signal());
+    if (played) {
+      const auto p = service.status().playback_state.progress;
+      std::fprintf(stderr, "flatsight-acquisition: %s played to its end%s\n", camera_name.c_str(),
+                   p.finished ? "" : (": " + p.last_error).c_str());
+      if (!p.finished) rc = 1;
+      signals.wait_for(std::chrono::seconds(1));
+    } else {
+      std::fprintf(stderr, "flatsight-acquisition: signal %d, stopping\n", signals.signal());
+    }
     service.stop();
+    credits_stop = true;
+    if (credits_thread.joinable()) credits_thread.join();
     const auto s = service.status();
     std::fprintf(stderr, "flatsight-acquisition: %llu frames, %llu speed samples, %llu reconnects\n",
                  static_cast<unsigned long long>(s.counters.frames),
                  static_cast<unsigned long long>(s.counters.speed_samples),
                  static_cast<unsigned long long>(s.counters.reconnects));
+    if (s.playback) {
+      const auto& p = s.playback_state.progress;
+      std::fprintf(stderr,
+                   "flatsight-acquisition: playback: %llu passes, %llu frames undecodable (skipped), %llu "
+                   "credit timeouts, %llu write failures\n",
+                   static_cast<unsigned long long>(p.passes), static_cast<unsigned long long>(p.frames_undecodable),
+                   static_cast<unsigned long long>(p.credit_timeouts),
+                   static_cast<unsigned long long>(s.counters.write_failures));
+    }
     health.on_report(nullptr);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "flatsight-acquisition: %s\n", e.what());

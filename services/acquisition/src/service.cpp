@@ -21,10 +21,51 @@ std::string seconds_text(double s) {
 }
 }  // namespace
 
+// The sink of a playback: what the workers do with a grabbed frame or a speed reading, for
+// samples that come from a recording with all their fields.
+class AcquisitionService::PlaybackOutputs final : public dds::PlaybackSink {
+ public:
+  explicit PlaybackOutputs(AcquisitionService& service) : s_(service) {}
+
+  bool on_frame(const idl::Frame& frame) override {
+    const std::int64_t start_ns = common::monotonic_ns();
+    const bool ok = s_.outputs_.write_frame(frame);
+    if (s_.processing_ != nullptr) {
+      s_.processing_->record_us(1e-3 * static_cast<double>(common::monotonic_ns() - start_ns));
+    }
+    std::lock_guard lock(s_.mutex_);
+    ++s_.counters_.frames;
+    if (!ok) ++s_.counters_.write_failures;
+    s_.rate_hz_ = frame.rate_hz();
+    return ok;
+  }
+
+  bool on_speed(const idl::SpeedSample& sample) override {
+    if (sample.valid()) s_.last_valid_speed_mps_.store(sample.speed_mps());
+    const bool ok = s_.outputs_.write_speed(sample);
+    std::lock_guard lock(s_.mutex_);
+    ++s_.counters_.speed_samples;
+    if (!ok) ++s_.counters_.write_failures;
+    s_.speed_seen_ = true;
+    s_.speed_valid_ = sample.valid();
+    if (!sample.valid()) {
+      ++s_.counters_.speed_invalid;
+      s_.speed_message_ = "speed from the recording: invalid when recorded";
+    } else {
+      s_.speed_message_.clear();
+    }
+    return ok;
+  }
+
+ private:
+  AcquisitionService& s_;
+};
+
 AcquisitionService::AcquisitionService(const CameraConfig& camera_config, const SpeedConfig& speed_config,
                                        std::unique_ptr<CameraSource> camera,
                                        std::unique_ptr<SpeedSource> speed, Outputs& outputs,
-                                       common::LatencyStats* processing, common::LatencyStats* latency)
+                                       common::LatencyStats* processing, common::LatencyStats* latency,
+                                       std::unique_ptr<RecordingPlayback> playback)
     : camera_config_(camera_config),
       speed_config_(speed_config),
       camera_(std::move(camera)),
@@ -32,9 +73,18 @@ AcquisitionService::AcquisitionService(const CameraConfig& camera_config, const 
       outputs_(outputs),
       processing_(processing),
       latency_(latency),
-      last_valid_speed_mps_(std::numeric_limits<double>::quiet_NaN()) {}
+      last_valid_speed_mps_(std::numeric_limits<double>::quiet_NaN()),
+      playback_(std::move(playback)) {
+  if (playback_) playback_outputs_ = std::make_unique<PlaybackOutputs>(*this);
+}
 
 AcquisitionService::~AcquisitionService() { stop(); }
+
+void AcquisitionService::acknowledge_frame(std::uint64_t frame_seq) {
+  if (playback_) playback_->acknowledge(frame_seq);
+}
+
+bool AcquisitionService::wants_frame_credits() const { return playback_ && playback_->wants_credits(); }
 
 void AcquisitionService::start() {
   // The first construction of a generated IDL type registers its type object with Fast DDS'
@@ -42,8 +92,16 @@ void AcquisitionService::start() {
   // Fast DDS 2.9: seen crashing when the two workers made their first Frame and SpeedSample
   // together). Register both here, on one thread, before the workers start.
   { const idl::Frame frame; const idl::SpeedSample sample; }
-  camera_thread_ = std::thread([this] { camera_loop(); });
+  if (camera_) camera_thread_ = std::thread([this] { camera_loop(); });
   if (speed_) speed_thread_ = std::thread([this] { speed_loop(); });
+  if (playback_) {
+    if (playback_->plays_frames()) {
+      std::lock_guard lock(mutex_);
+      camera_connected_ = true;  // the recording is the camera: there while it plays
+      ever_connected_ = true;
+    }
+    playback_->start(*playback_outputs_);
+  }
 }
 
 void AcquisitionService::stop() {
@@ -52,6 +110,10 @@ void AcquisitionService::stop() {
     stopping_ = true;
   }
   wake_.notify_all();
+  if (playback_) {
+    playback_->stop();
+    playback_->join();
+  }
   if (camera_thread_.joinable()) camera_thread_.join();
   if (speed_thread_.joinable()) speed_thread_.join();
 }
@@ -243,11 +305,37 @@ Status AcquisitionService::status() const {
   s.speed_valid = speed_valid_;
   std::string message = camera_message_;
   if (!speed_message_.empty()) message += (message.empty() ? "" : "; ") + speed_message_;
+  if (playback_) {
+    s.playback = true;
+    s.playback_state = playback_->state();
+    const auto& p = s.playback_state.progress;
+    std::string played;
+    if (s.playback_state.failed) {
+      played = "playback of " + playback_->name() + " failed: " + p.last_error;
+    } else if (!s.playback_state.active && p.finished) {
+      played = "playback of " + playback_->name() + " ended: " + std::to_string(p.frames) + " frames, " +
+               std::to_string(p.speed_samples) + " speed samples";
+    }
+    if (p.credit_timeouts > 0) {
+      played += (played.empty() ? "" : "; ") + std::to_string(p.credit_timeouts) +
+                " frames published without their strip profile's credit (flow control timed out)";
+    }
+    if (p.frames_undecodable > 0) {
+      played += (played.empty() ? "" : "; ") + std::to_string(p.frames_undecodable) +
+                " recorded frames did not decode (skipped): " + p.last_error;
+    }
+    if (!played.empty()) message += (message.empty() ? "" : "; ") + played;
+  }
   s.message = message;
-  if (!camera_connected_) {
+  if (playback_ && s.playback_state.failed) {
+    s.state = dds::ServiceState::kError;
+  } else if (!camera_connected_) {
     s.state = ever_connected_ || counters_.connect_failures > 0 ? dds::ServiceState::kError
                                                                 : dds::ServiceState::kStarting;
   } else if (speed_seen_ && !speed_valid_) {
+    s.state = dds::ServiceState::kWarning;
+  } else if (playback_ && (s.playback_state.progress.frames_undecodable > 0 ||
+                           s.playback_state.progress.credit_timeouts > 0)) {
     s.state = dds::ServiceState::kWarning;
   } else if (counters_.frames == 0) {
     s.state = dds::ServiceState::kStarting;

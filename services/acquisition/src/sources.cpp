@@ -15,7 +15,13 @@ Sources make_sources(const AcquisitionConfig& config, std::string* error) {
       return s;
     }
   }
-  if (config.camera.source == "emulator") {
+  if (config.camera.source == "recording" || config.speed.source == "recording") {
+    s.playback = RecordingPlayback::open(config, error, &s.warnings);
+    if (!s.playback) return Sources{};
+  }
+  if (config.camera.source == "recording") {
+    // Played by s.playback.
+  } else if (config.camera.source == "emulator") {
     s.camera = make_emulator_camera(s.clock, config.camera);
   } else if (config.camera.source == "aravis") {
     s.camera = make_aravis_camera(config.camera, error);

@@ -38,9 +38,21 @@ struct VideoConfig {
   int bits_per_pixel = 8;    ///< significant bits of 16-bit sources (10, 12, 16)
 };
 
+/// Playback of a recording (MCAP, docs/recording.md) as the camera and/or the velocimeter.
+struct RecordingConfig {
+  std::string file;          ///< the recording; resolved against the config file's directory
+  double rate = 1.0;         ///< factor on the recorded timing (1: real time); ignored when max
+  bool max = false;          ///< rate "max": as fast as the chain takes the frames
+  bool loop = false;         ///< start again at the end
+  /// With rate max: frames published and not yet answered by the extraction's strip profile on
+  /// flatsight/strip_profiles before the next waits; 0: no flow control.
+  int flow_window = 2;
+  double credit_timeout_s = 2.0;  ///< a frame waits at most this long for its credit
+};
+
 /// The camera and its rate.
 struct CameraConfig {
-  std::string source = "emulator";  ///< emulator | aravis | video
+  std::string source = "emulator";  ///< emulator | aravis | video | recording
   double frames_per_m = 20.0;       ///< profiles per metre of strip; 0: fixed rate_hz
   double rate_hz = 40.0;            ///< fixed rate, and the rate until a first valid speed
   double min_rate_hz = 5.0;         ///< camera limits (narrowed further by the device's own)
@@ -52,6 +64,7 @@ struct CameraConfig {
   double reconnect_max_s = 8.0;
   AravisConfig aravis;
   VideoConfig video;
+  RecordingConfig recording;  ///< its pacing (rate, loop, flow control) applies to every playback
 };
 
 /// A Modbus TCP register holding the speed.
@@ -71,9 +84,12 @@ struct ModbusConfig {
 
 /// The speed source.
 struct SpeedConfig {
-  std::string source = "emulator";  ///< emulator | modbus | none
+  std::string source = "emulator";  ///< emulator | modbus | none | recording
   double poll_hz = 50.0;            ///< readings per second
   ModbusConfig modbus;
+  /// speed.recording.file: the recording whose speed samples are played; empty: the camera's
+  /// (camera.recording.file). Resolved against the config file's directory.
+  std::string recording_file;
 };
 
 struct AcquisitionConfig {

@@ -14,6 +14,7 @@
 
 #include "flatsight/acquisition/camera_source.hpp"
 #include "flatsight/acquisition/config.hpp"
+#include "flatsight/acquisition/recording_sources.hpp"
 #include "flatsight/acquisition/speed_source.hpp"
 #include "flatsight/common/latency_stats.hpp"
 #include "flatsight/dds/health.hpp"
@@ -57,17 +58,23 @@ struct Status {
   double speed_mps = 0.0;      ///< last valid speed (NaN before the first)
   bool speed_valid = false;    ///< the last reading was valid
   dds::ServiceState state = dds::ServiceState::kStarting;
-  std::string message;         ///< why the state is not OK
+  std::string message;         ///< why the state is not OK (or that a playback has ended)
+  bool playback = false;       ///< a source is `recording`: `playback_state` holds its progress
+  PlaybackState playback_state;
 };
 
 class AcquisitionService {
  public:
   /// `speed` may be null (fixed rate, no speed samples). `processing` and `latency` (may be null)
   /// receive, per frame, the time from grab to published and from the exposure middle to published.
+  /// `playback` (may be null) plays the frames (then `camera` is null) and/or the speed (then
+  /// `speed` is null) of a recording on its own threads into `outputs`; a played frame records
+  /// its publication time in `processing` but no latency (its stamp is of the recording's time).
   AcquisitionService(const CameraConfig& camera_config, const SpeedConfig& speed_config,
                      std::unique_ptr<CameraSource> camera, std::unique_ptr<SpeedSource> speed,
                      Outputs& outputs, common::LatencyStats* processing = nullptr,
-                     common::LatencyStats* latency = nullptr);
+                     common::LatencyStats* latency = nullptr,
+                     std::unique_ptr<RecordingPlayback> playback = nullptr);
   ~AcquisitionService();  ///< stop()s
   AcquisitionService(const AcquisitionService&) = delete;
   AcquisitionService& operator=(const AcquisitionService&) = delete;
@@ -78,8 +85,13 @@ class AcquisitionService {
   void stop();
 
   Status status() const;
+  /// Flow control of a playback at rate max: the strip profile of frame `frame_seq` arrived.
+  void acknowledge_frame(std::uint64_t frame_seq);
+  /// True when a playback at rate max waits for acknowledge_frame() (flow control).
+  bool wants_frame_credits() const;
 
  private:
+  class PlaybackOutputs;
   void camera_loop();
   void speed_loop();
   /// Sleeps up to `seconds`; false if stop() was called meanwhile.
@@ -110,6 +122,8 @@ class AcquisitionService {
 
   std::thread camera_thread_;
   std::thread speed_thread_;
+  std::unique_ptr<RecordingPlayback> playback_;
+  std::unique_ptr<PlaybackOutputs> playback_outputs_;
 };
 
 }  // namespace flatsight::acquisition

@@ -4,9 +4,11 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "flatsight/acquisition/camera_source.hpp"
 #include "flatsight/acquisition/config.hpp"
+#include "flatsight/acquisition/recording_sources.hpp"
 #include "flatsight/acquisition/speed_source.hpp"
 
 namespace flatsight::sim {
@@ -48,11 +50,14 @@ std::unique_ptr<SpeedSource> make_modbus_speed(const ModbusConfig& config);
 double decode_registers(const std::uint16_t* registers, const std::string& format,
                         const std::string& word_order);
 
-/// The sources of a configuration. Null camera with `error` if the kind is not available.
+/// The sources of a configuration. Null camera and playback with `error` if a source is not
+/// available (a recording that cannot be played is reported naming the key and the file).
 struct Sources {
   std::shared_ptr<const EmulatorClock> clock;  ///< set when an emulator source is used
-  std::unique_ptr<CameraSource> camera;
-  std::unique_ptr<SpeedSource> speed;          ///< null for speed.source = none
+  std::unique_ptr<CameraSource> camera;        ///< null for camera.source = recording
+  std::unique_ptr<SpeedSource> speed;          ///< null for speed.source = none or recording
+  std::unique_ptr<RecordingPlayback> playback; ///< set when a source is `recording`
+  std::vector<std::string> warnings;           ///< e.g. a truncated recording, played in part
 };
 Sources make_sources(const AcquisitionConfig& config, std::string* error);
 

@@ -6,3 +6,5 @@ flatsight_add_test(NAME service_hmi_bridge_modbus_server SOURCES modbus_server_t
   LIBS flatsight::hmi_bridge_modbus LABELS service)
 flatsight_add_test(NAME service_hmi_bridge_config SOURCES config_test.cpp
   LIBS flatsight::hmi_bridge_modbus LABELS service)
+flatsight_add_test(NAME service_hmi_bridge_web SOURCES web_test.cpp
+  LIBS flatsight::hmi_bridge_web LABELS service)

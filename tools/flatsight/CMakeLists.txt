@@ -7,6 +7,14 @@ target_link_libraries(flatsight_recording_tools
 target_compile_definitions(flatsight_recording_tools PRIVATE FLATSIGHT_VERSION="${PROJECT_VERSION}")
 flatsight_set_warnings(flatsight_recording_tools)
 
+# The extraction service's stage for the off-line tools; its own target so that the service's
+# include directory (its mapping.hpp) stays out of the command line's, which has integration's.
+add_library(flatsight_frame_stage STATIC frame_stage.cpp)
+target_include_directories(flatsight_frame_stage PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(flatsight_frame_stage PUBLIC flatsight::idl opencv_core
+  PRIVATE flatsight_extraction_shell flatsight::geometry flatsight::stripe)
+flatsight_set_warnings(flatsight_frame_stage)
+
 add_executable(flatsight
   main.cpp
   dds_options.cpp
@@ -21,6 +29,7 @@ add_executable(flatsight
   verb_calibrate.cpp
   verb_chain.cpp
   verb_recording.cpp
+  verb_replay.cpp
   verb_archive.cpp)
 target_include_directories(flatsight PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flatsight PRIVATE
@@ -35,6 +44,7 @@ target_link_libraries(flatsight PRIVATE
   flatsight::pipeline
   flatsight_integration_shell
   flatsight_recording_tools
+  flatsight_frame_stage
   flatsight::hmi_bridge_archive
   opencv_imgcodecs)
 flatsight_set_warnings(flatsight)

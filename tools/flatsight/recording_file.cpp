@@ -1,10 +1,12 @@
+// Fast CDR's headers come before nlohmann/json (recording_file.hpp): the other order makes
+// clang's C++20 comparisons in Cdr.h ambiguous with json's operator== templates.
+#include <flatsight/idl/FramePubSubTypes.h>
+#include <flatsight/idl/StripEventPubSubTypes.h>
+
 #include "recording_file.hpp"
 
 #include <algorithm>
 #include <filesystem>
-
-#include <flatsight/idl/FramePubSubTypes.h>
-#include <flatsight/idl/StripEventPubSubTypes.h>
 
 #include "flatsight/dds/cdr.hpp"
 #include "flatsight/dds/topics.hpp"

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -19,40 +20,13 @@
 #include "flatsight/geometry/calibration_file.hpp"
 #include "flatsight/stripe/config.hpp"
 #include "mapping.hpp"
+#include "settings.hpp"
 
 namespace {
 
 // The 1 ms latency goal: a frame received to its profile published within 1 ms. Profiles slower
 // than that are counted over the whole run, beside the windowed percentiles of health.
 constexpr double kLatencyGoalUs = 1000.0;
-
-struct Settings {
-  std::string calibration;
-  std::string stripe_params;
-  int queue_depth = 8;
-  int min_surface_columns = 20;
-  double min_product_height_mm = 0.2;
-  double edge_smoothing = 0.5;
-};
-
-// Reads and validates the service configuration; one line per problem on stderr.
-bool load_settings(const std::string& path, Settings& s) {
-  auto config = path.empty() ? flatsight::common::Config::empty("(defaults)")
-                             : flatsight::common::Config::load_file(path);
-  if (!config.error()) {
-    s.calibration = config.string("calibration", s.calibration);
-    s.stripe_params = config.string("stripe_params", s.stripe_params);
-    s.queue_depth = static_cast<int>(config.integer("queue_depth", s.queue_depth, 1, 256));
-    s.min_surface_columns =
-        static_cast<int>(config.integer("min_surface_columns", s.min_surface_columns, 1, 4096));
-    s.min_product_height_mm = config.number("min_product_height_mm", s.min_product_height_mm, 0.0, 100.0);
-    s.edge_smoothing = config.number("edge_smoothing", s.edge_smoothing, 0.01, 1.0);
-    if (s.calibration.empty()) config.fail("calibration", "the path of a calibration.yaml", "nothing");
-    config.reject_unknown_keys();
-  }
-  for (const auto& e : config.errors()) std::fprintf(stderr, "flatsight-extraction: %s\n", e.c_str());
-  return config.errors().empty();
-}
 
 }  // namespace
 
@@ -63,7 +37,7 @@ int main(int argc, char** argv) {
   CLI::App app{"flatsight-extraction: laser stripe extraction. Subscribes flatsight/frames, publishes "
                "flatsight/strip_profiles (heights across the strip in mm, with validity and edges)."};
   std::string config_path;
-  Settings settings;
+  fs::extraction::Settings settings;
   int domain = -1;
   std::string profiles;
   app.add_option("--config", config_path, "service configuration (YAML, see deploy/config/extraction.yaml)");
@@ -73,20 +47,15 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   const std::string calibration_override = settings.calibration;
-  if (!load_settings(config_path, settings)) return 2;
-  if (!calibration_override.empty()) settings.calibration = calibration_override;
-
-  fs::pipeline::FrameProcessorParams params;
-  params.min_surface_columns = settings.min_surface_columns;
-  params.min_product_height_mm = settings.min_product_height_mm;
-  params.tracking.smoothing = settings.edge_smoothing;
-  std::string error;
-  if (!settings.stripe_params.empty() &&
-      !fs::stripe::load_extraction_params(settings.stripe_params, params.extraction, &error)) {
-    std::fprintf(stderr, "flatsight-extraction: %s\n", error.c_str());
+  std::vector<std::string> config_errors;
+  if (!fs::extraction::load_settings(config_path, calibration_override, settings, config_errors)) {
+    for (const auto& e : config_errors) std::fprintf(stderr, "flatsight-extraction: %s\n", e.c_str());
     return 2;
   }
-  if (!params.validate(&error)) {
+
+  fs::pipeline::FrameProcessorParams params;
+  std::string error;
+  if (!fs::extraction::frame_processor_params(settings, params, &error)) {
     std::fprintf(stderr, "flatsight-extraction: %s\n", error.c_str());
     return 2;
   }

@@ -26,15 +26,6 @@ namespace flatsight::tools {
 
 namespace {
 
-std::uint16_t add_topic(recording::McapWriter& w, const char* topic) {
-  const dds::TopicType* t = dds::topic_type_of(topic);
-  if (t == nullptr) throw std::logic_error(std::string("no type for ") + topic);
-  const std::string_view idl = dds::idl_text(t->idl_file);
-  const auto schema = w.add_schema(t->type_name, "omgidl",
-                                   {reinterpret_cast<const std::uint8_t*>(idl.data()), idl.size()});
-  return schema == 0 ? 0 : w.add_channel(schema, topic, "cdr");
-}
-
 std::string calibration_text(const sim::StripEmulator& emu, const std::string& source) {
   geometry::CalibrationData data;
   data.model = emu.camera();
@@ -61,6 +52,15 @@ std::uint64_t realtime_ns() {
 
 }  // namespace
 
+std::uint16_t add_topic_channel(recording::McapWriter& w, const char* topic) {
+  const dds::TopicType* t = dds::topic_type_of(topic);
+  if (t == nullptr) throw std::logic_error(std::string("no type for ") + topic);
+  const std::string_view idl = dds::idl_text(t->idl_file);
+  const auto schema = w.add_schema(t->type_name, "omgidl",
+                                   {reinterpret_cast<const std::uint8_t*>(idl.data()), idl.size()});
+  return schema == 0 ? 0 : w.add_channel(schema, topic, "cdr");
+}
+
 EmulatedRecordingResult write_emulated_recording(const sim::Scenario& scenario, const std::string& path,
                                                  const EmulatedRecordingOptions& o) {
   const sim::StripEmulator emu(scenario, o.seed);
@@ -72,8 +72,8 @@ EmulatedRecordingResult write_emulated_recording(const sim::Scenario& scenario, 
     if (!st.ok()) throw std::runtime_error(st.message);
   };
   check(writer.open(path, wo));
-  const std::uint16_t frames_channel = add_topic(writer, dds::kFramesTopic);
-  const std::uint16_t speed_channel = add_topic(writer, dds::kSpeedTopic);
+  const std::uint16_t frames_channel = add_topic_channel(writer, dds::kFramesTopic);
+  const std::uint16_t speed_channel = add_topic_channel(writer, dds::kSpeedTopic);
   if (frames_channel == 0 || speed_channel == 0) check(writer.status());
 
   char host[256] = {};

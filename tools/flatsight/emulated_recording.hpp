@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <string>
 
+#include "flatsight/recording/mcap_writer.hpp"
 #include "flatsight/sim/scenario.hpp"
 
 namespace flatsight::tools {
@@ -26,6 +27,10 @@ struct EmulatedRecordingOptions {
 struct EmulatedRecordingResult {
   std::uint64_t frames = 0, speed_samples = 0, bytes = 0;
 };
+
+/// Adds the schema (omgidl, the IDL text of idl/) and the channel (cdr) of a flatsight topic, as
+/// the recorder does. Returns the channel id, or 0 (see writer.status()).
+std::uint16_t add_topic_channel(recording::McapWriter& writer, const char* topic);
 
 /// Renders and writes `path`. Throws std::runtime_error naming the file on failure.
 EmulatedRecordingResult write_emulated_recording(const sim::Scenario& scenario, const std::string& path,

@@ -12,6 +12,9 @@ struct ReplayOptions {
   std::string recording;
   std::string extraction_config, integration_config, calibration;
   std::string out;
+  /// Not empty: the extraction stage's strip profiles, with the speed and strip data, recorded
+  /// into this MCAP file (to tune the integration alone: `flatsight integrate --recording`).
+  std::string strip_profiles_out;
   bool json = false;
   bool verbose = false;         ///< a line per flatness profile on stdout
   bool progress = true;         ///< a progress bar on stderr when it is a terminal

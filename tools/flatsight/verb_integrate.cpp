@@ -13,6 +13,7 @@
 #include "flatsight/pipeline/integration_settings.hpp"
 #include "flatsight/pipeline/strip_integrator.hpp"
 #include "mapping.hpp"
+#include "replay.hpp"
 #include "verbs.hpp"
 
 namespace flatsight::tools {
@@ -88,7 +89,7 @@ std::vector<SpeedReading> read_speed(const std::string& file) {
 }
 
 struct Options {
-  std::string strip_profiles, speed, config, calibration, out;
+  std::string strip_profiles, speed, config, calibration, out, recording;
   bool quiet = false;
 };
 
@@ -193,11 +194,16 @@ void add_integrate_verb(CLI::App& app, int& exit_code) {
       "The integration service off line: strip profiles and speed recorded with `flatsight echo\n"
       "flatsight/strip_profiles` and `flatsight echo flatsight/speed` (one JSON object per line) through\n"
       "the service's configuration and library code, to DIR/<strip>/profiles.csv and map.png as the\n"
-      "service writes them. A recording of a live run gives that run's profiles, bit for bit.");
+      "service writes them. A recording of a live run gives that run's profiles, bit for bit.\n"
+      "With --recording, an MCAP recording of those topics instead (see flatsight replay).");
   auto o = std::make_shared<Options>();
-  verb->add_option("--strip-profiles", o->strip_profiles, "strip profiles, JSON lines (flatsight echo)")
-      ->required();
-  verb->add_option("--speed", o->speed, "speed samples, JSON lines (flatsight echo)")->required();
+  auto* profiles = verb->add_option("--strip-profiles", o->strip_profiles, "strip profiles, JSON lines (flatsight echo)");
+  auto* speed = verb->add_option("--speed", o->speed, "speed samples, JSON lines (flatsight echo)");
+  auto* recording = verb->add_option(
+      "--recording", o->recording,
+      "instead of --strip-profiles and --speed: an MCAP recording of flatsight/strip_profiles and\n"
+      "flatsight/speed (the recorder's, or `flatsight replay --strip-profiles-out`)");
+  recording->excludes(profiles)->excludes(speed);
   verb->add_option("--config", o->config, "the integration service's configuration (deploy/config/integration.yaml)");
   verb->add_option("--calibration", o->calibration,
                    "the extraction's calibration.yaml, for the laser plane's angle (overrides calibration)");
@@ -205,6 +211,27 @@ void add_integrate_verb(CLI::App& app, int& exit_code) {
   verb->add_flag("--quiet", o->quiet, "print only the strips' summaries, not a line per profile");
   verb->callback([o, &exit_code] {
     try {
+      if (!o->recording.empty()) {
+        ReplayOptions r;
+        r.recording = o->recording;
+        r.integration_config = o->config;
+        r.calibration = o->calibration;
+        r.out = o->out;
+        r.verbose = !o->quiet;
+        r.integrate_only = true;
+        if (r.out.empty()) {
+          std::fprintf(stderr, "flatsight integrate: --recording needs --out DIR\n");
+          exit_code = 2;
+          return;
+        }
+        exit_code = run_replay(r);
+        return;
+      }
+      if (o->strip_profiles.empty() || o->speed.empty()) {
+        std::fprintf(stderr, "flatsight integrate: give --strip-profiles and --speed (JSON lines), or --recording\n");
+        exit_code = 2;
+        return;
+      }
       exit_code = run(*o);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "flatsight integrate: %s\n", e.what());

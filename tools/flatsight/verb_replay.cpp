@@ -13,6 +13,7 @@
 #include <fstream>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,8 @@
 #include "flatsight/dds/topics.hpp"
 #include "flatsight/pipeline/integration_settings.hpp"
 #include "flatsight/recording/mcap_reader.hpp"
+#include "flatsight/recording/mcap_writer.hpp"
+#include "emulated_recording.hpp"
 #include "frame_stage.hpp"
 #include "mapping.hpp"
 #include "replay.hpp"
@@ -195,6 +198,41 @@ int run_replay(const ReplayOptions& o) {
                from_frames ? "; extraction configuration: " : "", from_frames ? ext_used.c_str() : "",
                int_used.c_str());
 
+  bool failed = false;
+  // The extraction stage's output, recorded as the recorder records these topics.
+  recording::McapWriter stage_out;
+  std::uint16_t out_profiles = 0, out_speed = 0, out_strip_data = 0;
+  std::uint32_t out_profile_seq = 0, out_speed_seq = 0, out_strip_data_seq = 0;
+  if (!o.strip_profiles_out.empty()) {
+    if (!from_frames) {
+      std::fprintf(stderr, "%s: --strip-profiles-out needs a recording with frames\n", me);
+      return 2;
+    }
+    if (fsys::exists(o.strip_profiles_out) && fsys::equivalent(o.strip_profiles_out, o.recording)) {
+      std::fprintf(stderr, "%s: %s: --strip-profiles-out is the recording itself\n", me, o.strip_profiles_out.c_str());
+      return 2;
+    }
+    const recording::McapStatus ws = stage_out.open(o.strip_profiles_out);
+    if (!ws.ok()) {
+      std::fprintf(stderr, "%s: %s\n", me, ws.message.c_str());
+      return 2;
+    }
+    out_profiles = add_topic_channel(stage_out, dds::kStripProfilesTopic);
+    out_speed = add_topic_channel(stage_out, dds::kSpeedTopic);
+    out_strip_data = add_topic_channel(stage_out, dds::kStripDataTopic);
+    for (const auto& m : reader.metadata()) stage_out.add_metadata(m.name, m.entries);
+  }
+  auto stage_write = [&](std::uint16_t channel, std::uint32_t& seq, const recording::McapMessageView& m,
+                         std::span<const std::uint8_t> bytes) {
+    if (!stage_out.is_open() || channel == 0) return;
+    const recording::McapStatus ws = stage_out.write(channel, seq++, m.log_time_ns, m.publish_time_ns, bytes);
+    if (!ws.ok() && !failed) {
+      std::fprintf(stderr, "%s: %s\n", me, ws.message.c_str());
+      failed = true;
+    }
+  };
+  std::vector<std::uint8_t> cdr;
+
   pipeline::StripIntegrator integrator(isettings.params);
   pipeline::StripFiles files(isettings.out_dir);
   ReplaySummary sum;
@@ -209,7 +247,6 @@ int run_replay(const ReplayOptions& o) {
   std::int64_t last_stamp = 0;
   std::map<std::string, std::uint64_t> defects;
   Progress progress(from_frames ? frame_total : profile_total, o.progress);
-  bool failed = false;
 
   auto drain = [&] {
     while (integrator.pop_profile(profile)) {
@@ -252,12 +289,14 @@ int run_replay(const ReplayOptions& o) {
         return;
       }
       ++sum.speed_samples;
+      stage_write(out_speed, out_speed_seq, m, m.data);
       integrator.add_speed(speed.stamp_ns(), speed.speed_mps(), speed.valid());
     } else if (topic == dds::kStripDataTopic) {
       if (!dds::from_cdr<idl::StripDataPubSubType>(m.data, strip_data)) {
         ++sum.bad_messages;
         return;
       }
+      stage_write(out_strip_data, out_strip_data_seq, m, m.data);
       if (!integrator.set_next_strip_id(strip_data.strip_id().to_string())) ++sum.strip_ids_refused;
     } else if (from_frames && topic == dds::kFramesTopic) {
       ++sum.frames;
@@ -272,6 +311,15 @@ int run_replay(const ReplayOptions& o) {
         ++defects[defect];
         return;
       }
+      if (stage_out.is_open()) {
+        if (dds::to_cdr<idl::StripProfilePubSubType>(profile_sample, cdr)) {
+          recording::McapMessageView at = m;
+          at.publish_time_ns = static_cast<std::uint64_t>(profile_sample.stamp_ns());
+          stage_write(out_profiles, out_profile_seq, at, cdr);
+        } else {
+          ++sum.bad_messages;
+        }
+      }
       integrate(profile_sample);
     } else if (!from_frames && topic == dds::kStripProfilesTopic) {
       ++sum.frames;
@@ -285,6 +333,13 @@ int run_replay(const ReplayOptions& o) {
   });
   integrator.finish(last_stamp);
   drain();
+  if (stage_out.is_open()) {
+    const recording::McapStatus ws = stage_out.close();
+    if (!ws.ok()) {
+      std::fprintf(stderr, "%s: %s\n", me, ws.message.c_str());
+      failed = true;
+    }
+  }
   sum.seconds = progress.seconds();
   if (!reread.ok()) {
     std::fprintf(stderr, "%s: %s\n", me, reread.message.c_str());
@@ -347,6 +402,9 @@ void add_replay_verb(CLI::App& app, int& exit_code) {
   verb->add_option("--calibration", o->calibration, "calibration.yaml (for extraction and the laser plane)")
       ->check(CLI::ExistingFile);
   verb->add_option("--out", o->out, "directory for each strip's profiles.csv and map.png")->required();
+  verb->add_option("--strip-profiles-out", o->strip_profiles_out,
+                   "also record the extraction stage's strip profiles, with the speed and strip data, into "
+                   "this MCAP file (for `flatsight integrate --recording`)");
   verb->add_flag("--json", o->json, "print a JSON summary on stdout instead of a line per strip");
   verb->add_flag("--verbose", o->verbose, "print a line per flatness profile");
   verb->callback([o, &exit_code] {

@@ -12,6 +12,7 @@ FLATSIGHT_PACKAGES=(
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libbenchmark-dev
   libaravis-dev libusb-1.0-0-dev aravis-tools
   libdeflate-dev libisal-dev
+  opencv-doc
   libcpp-httplib-dev libsqlite3-dev sqlite3 chromium nodejs
   python3 python3-pymodbus python3-serial-asyncio python3-serial mbpoll socat
 )

@@ -28,6 +28,13 @@ flatsight_add_test(NAME system_hmi_bridge SOURCES hmi_bridge_test.cpp
   LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 600)
 add_dependencies(system_hmi_bridge flatsight-hmi-bridge)
 
+# Intrinsic calibration on OpenCV's own sample views (Debian opencv-doc, read at test time) and on
+# the real chessboard views, against plain OpenCV on the same views.
+flatsight_add_test(NAME system_calibrate_opencv_views SOURCES calibrate_opencv_views_test.cpp
+  LIBS flatsight_test_support flatsight::geometry opencv_calib3d opencv_imgcodecs opencv_imgproc
+       nlohmann_json::nlohmann_json LABELS system TIMEOUT 120)
+add_dependencies(system_calibrate_opencv_views flatsight)
+
 # Interoperability with another vendor's DDS: a peer on Eclipse Cyclone DDS's C API, its types
 # compiled from the project's IDL by Cyclone's idlc at build time into this build directory.
 find_package(CycloneDDS QUIET)

@@ -114,8 +114,8 @@ ViewDetection detect_chessboard(const cv::Mat& image, const ChessboardSpec& boar
     };
     static constexpr Attempt kAttempts[] = {
         {"sector", true, 0},
-        {"sector", true, cv::CALIB_CB_NORMALIZE_IMAGE},
-        {"sector", true, cv::CALIB_CB_EXHAUSTIVE},
+        {"sector normalised", true, cv::CALIB_CB_NORMALIZE_IMAGE},
+        {"sector exhaustive", true, cv::CALIB_CB_EXHAUSTIVE},
         {"quad", false, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE},
     };
     std::vector<cv::Point2f> corners;

@@ -71,9 +71,9 @@ struct ViewDetection {
   double edge_width_ratio = 0.0;           ///< edge_width_px / square_px
   /// Non-empty when the view is used but soft (edge width ratio above warn_edge_width_ratio).
   std::string warning;
-  /// Which detector found the board: "sector" (findChessboardCornersSB, plain, then with a
-  /// normalised image, then exhaustive) or "quad" (findChessboardCorners, adaptive threshold);
-  /// empty when not found.
+  /// Which detector found the board, in the order they are tried: "sector", "sector normalised",
+  /// "sector exhaustive" (findChessboardCornersSB plain, on a histogram-normalised image,
+  /// exhaustive), "quad" (findChessboardCorners, adaptive threshold); empty when not found.
   std::string detector;
 };
 

@@ -89,3 +89,9 @@ add_test(NAME system_mcap_npm_check
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_npm_check.sh $<TARGET_FILE:mcap_sample>
           ${CMAKE_CURRENT_SOURCE_DIR}/mcap_npm_check.mjs ${CMAKE_BINARY_DIR}/tests/mcap_npm)
 set_tests_properties(system_mcap_npm_check PROPERTIES TIMEOUT 400 LABELS system SKIP_RETURN_CODE 77)
+
+flatsight_add_test(NAME system_dds_security SOURCES security_test.cpp
+  LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 600)
+target_compile_definitions(system_dds_security PRIVATE DDS_PEER="$<TARGET_FILE:dds_peer>")
+add_dependencies(system_dds_security dds_peer flatsight flatsight-acquisition flatsight-extraction
+  flatsight-integration flatsight-hmi-bridge)

@@ -1,7 +1,9 @@
 // dds_peer: a DDS participant in a process of its own, for the multi-process tests.
 //   dds_peer publish TYPE [--count N]   publishes N deterministic samples of TYPE on its topic
-//   dds_peer expect TYPE [--count N]    exits 0 once N samples equal to the deterministic ones
-//                                       arrived intact, 1 on a mismatch, 3 on timeout
+//   dds_peer expect TYPE [--count N] [--timeout S]
+//                                       exits 0 once N samples equal to the deterministic ones
+//                                       arrived intact, 1 on a mismatch, 3 on timeout (S seconds,
+//                                       default 30); prints how many arrived
 // TYPE: Frame SpeedSample StripProfile FlatnessProfile StripEvent StripData RecorderCommand RecorderStatus Health
 #include <cstdio>
 #include <cstring>
@@ -38,10 +40,10 @@ int publish(fsdds::Participant& participant, const std::string& topic, int count
 }
 
 template <typename PubSubT>
-int expect(fsdds::Participant& participant, const std::string& topic, int count) {
+int expect(fsdds::Participant& participant, const std::string& topic, int count, int timeout_s) {
   fsdds::Reader<PubSubT> reader(participant, topic, 64);
   int good = 0;
-  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
   while (good < count && std::chrono::steady_clock::now() < until) {
     auto item = reader.pop_for(std::chrono::milliseconds(100));
     if (!item) continue;
@@ -59,21 +61,33 @@ int expect(fsdds::Participant& participant, const std::string& topic, int count)
 }
 
 template <typename PubSubT>
-int run(fsdds::Participant& p, const std::string& mode, const std::string& topic, int count) {
-  return mode == "publish" ? publish<PubSubT>(p, topic, count) : expect<PubSubT>(p, topic, count);
+int run(fsdds::Participant& p, const std::string& mode, const std::string& topic, int count,
+        int timeout_s) {
+  return mode == "publish" ? publish<PubSubT>(p, topic, count)
+                           : expect<PubSubT>(p, topic, count, timeout_s);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    std::fprintf(stderr, "usage: dds_peer publish|expect TYPE [--count N]\n");
+    std::fprintf(stderr, "usage: dds_peer publish|expect TYPE [--count N] [--timeout S]\n");
     return 2;
   }
   const std::string mode = argv[1];
   const std::string type = argv[2];
   int count = 3;
-  if (argc >= 5 && std::strcmp(argv[3], "--count") == 0) count = std::atoi(argv[4]);
+  int timeout_s = 30;
+  for (int i = 3; i + 1 < argc; i += 2) {
+    if (std::strcmp(argv[i], "--count") == 0) {
+      count = std::atoi(argv[i + 1]);
+    } else if (std::strcmp(argv[i], "--timeout") == 0) {
+      timeout_s = std::atoi(argv[i + 1]);
+    } else {
+      std::fprintf(stderr, "dds_peer: unknown option %s\n", argv[i]);
+      return 2;
+    }
+  }
   std::string error;
   fsdds::ParticipantOptions options;
   options.name = "dds_peer";
@@ -82,15 +96,15 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "dds_peer: %s\n", error.c_str());
     return 2;
   }
-  if (type == "Frame") return run<fsdds::FrameTypeSupport>(*participant, mode, fsdds::kFramesTopic, count);
-  if (type == "SpeedSample") return run<idl::SpeedSamplePubSubType>(*participant, mode, fsdds::kSpeedTopic, count);
-  if (type == "StripProfile") return run<idl::StripProfilePubSubType>(*participant, mode, fsdds::kStripProfilesTopic, count);
-  if (type == "FlatnessProfile") return run<idl::FlatnessProfilePubSubType>(*participant, mode, fsdds::kFlatnessProfilesTopic, count);
-  if (type == "StripData") return run<idl::StripDataPubSubType>(*participant, mode, fsdds::kStripDataTopic, count);
-  if (type == "StripEvent") return run<idl::StripEventPubSubType>(*participant, mode, fsdds::kStripEventsTopic, count);
-  if (type == "RecorderCommand") return run<idl::RecorderCommandPubSubType>(*participant, mode, fsdds::kRecorderCommandTopic, count);
-  if (type == "RecorderStatus") return run<idl::RecorderStatusPubSubType>(*participant, mode, fsdds::kRecorderStatusTopic, count);
-  if (type == "Health") return run<idl::HealthPubSubType>(*participant, mode, "flatsight/test/health", count);
+  if (type == "Frame") return run<fsdds::FrameTypeSupport>(*participant, mode, fsdds::kFramesTopic, count, timeout_s);
+  if (type == "SpeedSample") return run<idl::SpeedSamplePubSubType>(*participant, mode, fsdds::kSpeedTopic, count, timeout_s);
+  if (type == "StripProfile") return run<idl::StripProfilePubSubType>(*participant, mode, fsdds::kStripProfilesTopic, count, timeout_s);
+  if (type == "FlatnessProfile") return run<idl::FlatnessProfilePubSubType>(*participant, mode, fsdds::kFlatnessProfilesTopic, count, timeout_s);
+  if (type == "StripData") return run<idl::StripDataPubSubType>(*participant, mode, fsdds::kStripDataTopic, count, timeout_s);
+  if (type == "StripEvent") return run<idl::StripEventPubSubType>(*participant, mode, fsdds::kStripEventsTopic, count, timeout_s);
+  if (type == "RecorderCommand") return run<idl::RecorderCommandPubSubType>(*participant, mode, fsdds::kRecorderCommandTopic, count, timeout_s);
+  if (type == "RecorderStatus") return run<idl::RecorderStatusPubSubType>(*participant, mode, fsdds::kRecorderStatusTopic, count, timeout_s);
+  if (type == "Health") return run<idl::HealthPubSubType>(*participant, mode, "flatsight/test/health", count, timeout_s);
   std::fprintf(stderr, "dds_peer: unknown type %s\n", type.c_str());
   return 2;
 }

@@ -81,6 +81,10 @@ std::unique_ptr<Participant> Participant::create(const ParticipantOptions& optio
     if (factory->load_XML_profiles_file(file) != ReturnCode_t::RETCODE_OK) {
       return fail(file + ": not a valid Fast DDS XML profile file (see Fast DDS messages above)");
     }
+    // Loading a file does not change the factory's default participant QoS: load_profiles() takes
+    // the file's default profile (is_default_profile="true") as the default, once per process.
+    // Without it the file's transports and security properties would be silently ignored.
+    factory->load_profiles();
   }
 
   std::unique_ptr<Participant> self(new Participant());

@@ -95,3 +95,18 @@ flatsight_add_test(NAME system_dds_security SOURCES security_test.cpp
 target_compile_definitions(system_dds_security PRIVATE DDS_PEER="$<TARGET_FILE:dds_peer>")
 add_dependencies(system_dds_security dds_peer flatsight flatsight-acquisition flatsight-extraction
   flatsight-integration flatsight-hmi-bridge)
+
+# The operators' page in Debian's chromium, headless, against a live chain (puppeteer-core from
+# npm, installed at test time into the build tree, no browser downloaded); skipped (77) without
+# chromium, npm or network.
+add_executable(hmi_web_test hmi_web_test.cpp)
+target_link_libraries(hmi_web_test PRIVATE flatsight_catch_main flatsight_test_support flatsight::dds)
+flatsight_set_warnings(hmi_web_test)
+set_target_properties(hmi_web_test PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+add_dependencies(hmi_web_test flatsight flatsight-hmi-bridge flatsight-acquisition flatsight-extraction
+  flatsight-integration)
+add_test(NAME system_hmi_web
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi_web_test.sh $<TARGET_FILE:hmi_web_test>
+          ${CMAKE_CURRENT_SOURCE_DIR}/hmi_web_check.mjs ${CMAKE_BINARY_DIR}/tests/hmi_web_npm)
+set_tests_properties(system_hmi_web PROPERTIES TIMEOUT 300 LABELS system SKIP_RETURN_CODE 77
+  ENVIRONMENT "FLATSIGHT_BIN_DIR=${CMAKE_BINARY_DIR}/bin;FLATSIGHT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")

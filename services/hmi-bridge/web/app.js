@@ -306,7 +306,8 @@ function addProfile(p) {
   }
   const last = page.rows[page.rows.length - 1];
   if (last && last.interval >= p.interval) return;  // already drawn (from the snapshot)
-  page.rows.push({ interval: p.interval, start_m: p.start_m, end_m: p.end_m, iunits: p.iunits });
+  // p.row: the I-units rounded as the snapshot's rows are, so that a reload draws the same map.
+  page.rows.push({ interval: p.interval, start_m: p.start_m, end_m: p.end_m, iunits: p.row });
   if (page.rows.length > 6000) page.rows.splice(0, page.rows.length - 6000);
   page.widthMm = widthOf(p) || page.widthMm;
   p._sent = p.sent_unix_ms;
@@ -370,11 +371,11 @@ function applySnapshot(s) {
   page.strip = cur.strip_id;
   page.tail = cur.tail;
   page.rows = cur.rows;
-  if (cur.width_mm > 0) page.widthMm = cur.width_mm;
   if (s.latest) {
     page.widthMm = widthOf(s.latest) || page.widthMm;
     showLatest(s.latest);
   }
+  if (cur.width_mm > 0) page.widthMm = cur.width_mm;  // the tail's mean width, as the live page takes it
   showState(s.state);
   redraw();
 }

@@ -114,7 +114,12 @@ void LiveHub::add_profile(const flatness::FlatnessProfile& p, double bridge_us, 
   j["fibres_invalid"] = p.quality.fibres_invalid;
   j["bridge_us"] = bridge_us;
   j["sent_unix_ms"] = unix_ms;
-  const std::string text = j.dump();
+  // The map row as the snapshot carries it, so that the live page and a reloaded one draw the
+  // same numbers.
+  const std::string row = row_json(p);
+  std::string text = j.dump();
+  text.pop_back();
+  text += ",\"row\":" + row + "}";
 
   std::lock_guard<std::mutex> lock(mutex_);
   if (p.strip_id != current_strip_) {
@@ -124,7 +129,7 @@ void LiveHub::add_profile(const flatness::FlatnessProfile& p, double bridge_us, 
     rows_.clear();
     rows_dropped_ = 0;
   }
-  rows_.push_back({p.interval, p.start_m, p.end_m, row_json(p)});
+  rows_.push_back({p.interval, p.start_m, p.end_m, row});
   while (rows_.size() > map_rows_) {
     rows_.pop_front();
     ++rows_dropped_;
@@ -245,13 +250,11 @@ std::string LiveHub::current_json_locked() const {
                     ",\"width_mm\":" + json(current_width_mm_).dump() + ",\"rows_dropped\":" +
                     std::to_string(rows_dropped_) + ",\"rows\":[";
   bool first = true;
-  char buf[96];
   for (const Row& r : rows_) {
     if (!first) out += ',';
     first = false;
-    std::snprintf(buf, sizeof buf, "{\"interval\":%u,\"start_m\":%.6g,\"end_m\":%.6g,\"iunits\":", r.interval,
-                  r.start_m, r.end_m);
-    out += buf;
+    out += "{\"interval\":" + std::to_string(r.interval) + ",\"start_m\":" + json(r.start_m).dump() +
+           ",\"end_m\":" + json(r.end_m).dump() + ",\"iunits\":";
     out += r.iunits_json;
     out += '}';
   }

@@ -138,6 +138,8 @@ void WebServer::routes() {
     if (path == "/index.html") s.Get("/", serve);
   }
 
+  s.Get("/favicon.ico", [](const httplib::Request&, httplib::Response& res) { res.status = 204; });
+
   s.Get("/api/snapshot", [this](const httplib::Request&, httplib::Response& res) {
     res.set_content(hub_.snapshot_json(), "application/json");
   });

@@ -218,6 +218,24 @@ TEST_CASE("corners found on OpenCV's sample views match OpenCV's, or fit the boa
   CHECK(ours_sum < theirs_sum);
 }
 
+TEST_CASE("a board that only OpenCV's quad detector finds is found", "[system][calibration]") {
+  // left03 shrunk to 0.23 of its size (squares of about 10 px): the sector detector misses the
+  // board in every variant, findChessboardCorners finds it. Whatever happens to the view next
+  // (squares that small are blurred relative to their size), the board is found.
+  const fsys::path file = kSampleDir / "left03.jpg";
+  REQUIRE(fsys::exists(file));
+  cv::Mat small;
+  cv::resize(cv::imread(file.string(), cv::IMREAD_GRAYSCALE), small, cv::Size(), 0.23, 0.23,
+             cv::INTER_AREA);
+  std::vector<cv::Point2f> corners;
+  REQUIRE_FALSE(cv::findChessboardCornersSB(small, cv::Size(9, 6), corners, 0));
+  REQUIRE(cv::findChessboardCorners(small, cv::Size(9, 6), corners));
+  const auto v = flatsight::geometry::detect_chessboard(small, {9, 6, 25.0}, {}, "left03_small");
+  INFO(v.reason);
+  CHECK(v.status != flatsight::geometry::ViewStatus::not_found);
+  CHECK(v.detector == "quad");
+}
+
 TEST_CASE("OpenCV's sample views blurred with a Gaussian of sigma 3 or 4 px are refused or flagged",
           "[system][calibration]") {
   const auto files = sample_views();

@@ -30,6 +30,7 @@ add_executable(flatsight
   verb_chain.cpp
   verb_recording.cpp
   verb_replay.cpp
+  verb_diff.cpp
   verb_archive.cpp)
 target_include_directories(flatsight PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flatsight PRIVATE

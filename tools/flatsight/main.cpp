@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   add_chain_verb(app, exit_code);
   add_recording_verb(app, exit_code);
   add_replay_verb(app, exit_code);
+  add_diff_verb(app, exit_code);
   add_archive_verb(app, exit_code);
 
   try {

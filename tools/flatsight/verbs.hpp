@@ -20,6 +20,7 @@ void add_simulate_verb(CLI::App& app, int& exit_code);
 void add_calibrate_verb(CLI::App& app, int& exit_code);
 void add_recording_verb(CLI::App& app, int& exit_code);
 void add_replay_verb(CLI::App& app, int& exit_code);
+void add_diff_verb(CLI::App& app, int& exit_code);
 void add_archive_verb(CLI::App& app, int& exit_code);
 
 }  // namespace flatsight::tools

@@ -24,19 +24,19 @@ struct ChessboardSpec {
 /// How views are screened.
 ///
 /// Sharpness is OpenCV's estimateChessboardSharpness: the mean 10-90 % rise width of the board's
-/// edges, pixels. A good camera gives 2.5-4.5 px whatever the board's distance, so the width in
-/// pixels alone says little about the corners; what degrades them is the blur relative to the
-/// squares (the edges of a square eat into it and the saddle of each corner flattens). The blur
-/// check is therefore on the ratio edge width / square side in the image (the median distance
-/// between neighbouring corners, pixels). For a Gaussian blur of sigma s on an ideal edge the
-/// width is 2.56 s.
+/// edges, pixels. It is about 3 px on an ideal edge and 3-4.5 px for real cameras in focus, so
+/// the width in pixels alone says little about the corners; what degrades them is the blur
+/// relative to the squares (the edges of a square eat into it and the saddle of each corner
+/// flattens). The blur check is therefore on the ratio edge width / square side in the image (the
+/// median distance between neighbouring corners, pixels). For a Gaussian blur of sigma s well
+/// above a pixel the width approaches 2.56 s.
 struct DetectionOptions {
   /// Above this ratio (edge width / square side) the view is still used but carries a warning
   /// ("soft"). OpenCV's sample views (a soft 640x480 camera, edge width 3.6-4.3 px on squares of
-  /// 32-45 px) are at 0.08-0.12.
+  /// 31-46 px) are at 0.08-0.12.
   double warn_edge_width_ratio = 0.14;
   /// Above this ratio the view is rejected as "blurred" (OpenCV's sample views blurred with a
-  /// Gaussian of sigma 3 px are at 0.19-0.26, with sigma 4 px at 0.26-0.33).
+  /// Gaussian of sigma 3 px are at 0.19-0.28, with sigma 4 px at 0.24-0.35).
   double max_edge_width_ratio = 0.20;
   /// An absolute limit on the edge width, pixels, rejecting as "blurred" too; 0 = none.
   double max_edge_width_px = 0.0;

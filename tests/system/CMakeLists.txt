@@ -110,3 +110,10 @@ add_test(NAME system_hmi_web
           ${CMAKE_CURRENT_SOURCE_DIR}/hmi_web_check.mjs ${CMAKE_BINARY_DIR}/tests/hmi_web_npm)
 set_tests_properties(system_hmi_web PROPERTIES TIMEOUT 300 LABELS system SKIP_RETURN_CODE 77
   ENVIRONMENT "FLATSIGHT_BIN_DIR=${CMAKE_BINARY_DIR}/bin;FLATSIGHT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+
+# Playback of recordings through flatsight-acquisition's recording sources, alone and in front of
+# the real extraction and integration.
+flatsight_add_test(NAME system_playback SOURCES playback_test.cpp
+  LIBS flatsight_test_support flatsight::dds flatsight::recording flatsight::sim LABELS system TIMEOUT 300)
+target_include_directories(system_playback PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+add_dependencies(system_playback flatsight flatsight-acquisition flatsight-extraction flatsight-integration)

@@ -351,6 +351,9 @@ function showState(s) {
   }
   const r = s.recorder;
   const tag = $('rec-state');
+  // Start only when idle, stop only when recording; neither without a recorder.
+  $('rec-start').disabled = !r || r.state !== 'idle';
+  $('rec-stop').disabled = !r || r.state !== 'recording';
   if (!r) {
     tag.textContent = 'not seen';
     tag.className = 'tag';
@@ -393,6 +396,7 @@ function connect() {
     const ev = JSON.parse(e.data);
     if (ev.kind === 'head_in') {
       page.strip = ev.strip_id; page.rows = []; page.tail = false;
+      setTimeout(loadHistory, 1000);  // the new strip appears at the top, being rolled, once archived
     } else if (ev.strip_id === page.strip) {
       page.tail = true;
       if (ev.width_mm > 0) page.widthMm = ev.width_mm;
@@ -438,9 +442,12 @@ async function loadHistory() {
   for (const s of data.strips) {
     const tr = document.createElement('tr');
     tr.dataset.strip = s.strip_id;
-    const defects = s.defects.map((d) => defectWords(d.defect) + ' ' + d.profiles).join(', ');
-    const cells = [s.strip_id + (s.complete ? '' : ' (no tail yet)'), fmtTime(s.head_unix_ms), fixed(s.length_m, 1),
-                   String(s.intervals), fixed(s.mean_abs_iunits, 1), fixed(s.max_iunits, 1), defects];
+    // The strip being rolled is summed up at its tail; until then the live panels show it.
+    const rolling = !s.complete && s.strip_id === page.strip && !page.tail;
+    const defects = rolling ? '' : s.defects.map((d) => defectWords(d.defect) + ' ' + d.profiles).join(', ');
+    const cells = [s.strip_id + (s.complete ? '' : rolling ? ' (being rolled)' : ' (no tail: cut off)'),
+                   fmtTime(s.head_unix_ms), rolling ? '-' : fixed(s.length_m, 1), rolling ? '-' : String(s.intervals),
+                   rolling ? '-' : fixed(s.mean_abs_iunits, 1), rolling ? '-' : fixed(s.max_iunits, 1), defects];
     cells.forEach((text, i) => {
       const td = document.createElement('td');
       td.textContent = text;

@@ -52,3 +52,18 @@ status:
   stale_min_s: 0.5            # ... and never sooner than this
   speed_timeout_s: 1.0        # speed_valid needs a valid speed sample this fresh
   service_silent_s: 3.0       # a service without a health report this long counts as failed
+
+web:                          # the operators' live flatness page (docs/hmi.md)
+  enabled: false              # true: serve it
+  bind: 127.0.0.1             # address to listen on; 0.0.0.0: every interface (the plant network)
+  port: 8080                  # http://HOST:8080/ (0: any free port, printed at start)
+  token_file: ""              # recorder start/stop need the token on this file's first line (at least 8
+                              # characters; chmod 600); empty (and no `token:`): read only, no buttons
+  max_clients: 16             # live pages open at once; more are answered 503
+  map_rows: 4000              # profiles of the strip being rolled kept for a page opened mid-strip
+  history: 50                 # strips listed in the page's history
+
+archive:                      # the coil archive (SQLite, docs/archive.md); also without the page
+  path: ""                    # e.g. /var/lib/flatsight/archive.db; empty: no archive
+  retention_days: 90          # strips older than this are deleted (at start and hourly); 0: kept for ever
+  queue: 4096                 # profiles and events waiting to be written; beyond it dropped and counted

@@ -10,3 +10,11 @@ if(LIBDEFLATE_FOUND AND ISAL_FOUND)
 else()
   message(STATUS "bench/recording: libdeflate-dev and libisal-dev are needed for bench_frame_codec; skipped")
 endif()
+
+# Playback at rate max: RecordingPlayer reading, decoding and publishing emulator frames over DDS.
+if(TARGET flatsight_test_support)
+  flatsight_add_bench(bench_playback SOURCES playback_bench.cpp
+    LIBS flatsight::dds flatsight::recording flatsight::sim opencv_core flatsight_test_support
+         CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_compile_definitions(bench_playback PRIVATE FLATSIGHT_SOURCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}")
+endif()

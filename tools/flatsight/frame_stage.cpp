@@ -3,7 +3,6 @@
 #include <opencv2/core.hpp>
 
 #include "flatsight/geometry/calibration_file.hpp"
-#include "flatsight/stripe/overlay.hpp"
 #include "mapping.hpp"
 #include "settings.hpp"
 
@@ -23,13 +22,6 @@ class ServiceFrameStage final : public FrameStage {
     if (!processor_.process(image_, frame.seq(), frame.stamp_ns(), profile_)) return "rejected";
     extraction::to_idl(profile_, out);
     return nullptr;
-  }
-
-  const char* process_for_overlay(const idl::Frame& frame, idl::StripProfile& out, cv::Mat& overlay) override {
-    const char* defect = process(frame, out);
-    if (defect != nullptr && std::string(defect) != "rejected") return defect;
-    overlay = stripe::draw_overlay(image_, processor_.last_extraction());
-    return defect;
   }
 
   std::string calibration() const override { return calibration_; }

@@ -9,10 +9,6 @@
 #include <flatsight/idl/Frame.h>
 #include <flatsight/idl/StripProfile.h>
 
-namespace cv {
-class Mat;
-}
-
 namespace flatsight::tools {
 
 class FrameStage {
@@ -26,8 +22,6 @@ class FrameStage {
   /// One frame as the service takes it: decoded, processed, converted. Returns nullptr on
   /// success, else the name of the defect ("wrong_size", "truncated", ..., "rejected").
   virtual const char* process(const idl::Frame& frame, idl::StripProfile& out) = 0;
-  /// As process(), keeping the decoded image and the extraction for an overlay.
-  virtual const char* process_for_overlay(const idl::Frame& frame, idl::StripProfile& out, cv::Mat& overlay) = 0;
   virtual std::string calibration() const = 0;
 };
 

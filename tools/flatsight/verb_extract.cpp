@@ -11,7 +11,13 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <flatsight/idl/FramePubSubTypes.h>
+
+#include "flatsight/dds/cdr.hpp"
+#include "flatsight/dds/topics.hpp"
 #include "flatsight/geometry/calibration_file.hpp"
+#include "flatsight/recording/frame_codec.hpp"
+#include "flatsight/recording/mcap_reader.hpp"
 #include "flatsight/geometry/laser_lut.hpp"
 #include "flatsight/stripe/config.hpp"
 #include "flatsight/stripe/extractor.hpp"
@@ -30,7 +36,102 @@ struct ExtractOptions {
   std::string overlay;
   bool fit_roll_path = false;
   std::vector<std::string> images;
+  std::string recording;
+  std::string frames;  // FIRST:END, positions of frames in the recording (END excluded)
 };
+
+// One image to extract: its name (a path, or "<recording>#<seq>") and the image once loaded.
+struct Input {
+  std::string name;
+  std::optional<cv::Mat> image;
+  std::uint64_t seq = 0;
+};
+
+// Frames FIRST..END-1 (positions from 0 among the recording's frames) decoded as the extraction
+// service decodes them (RAW or the zlib stream inflated), as 8- or 16-bit images.
+bool load_recorded_frames(const std::string& file, const std::string& range, std::vector<Input>& out,
+                          std::string& error) {
+  std::uint64_t first = 0, end = 0;
+  {
+    const auto colon = range.find(':');
+    try {
+      if (colon == std::string::npos) throw std::invalid_argument("no colon");
+      std::size_t used = 0;
+      first = std::stoull(range.substr(0, colon), &used);
+      if (used != colon) throw std::invalid_argument("first");
+      end = std::stoull(range.substr(colon + 1), &used);
+      if (used != range.size() - colon - 1) throw std::invalid_argument("end");
+    } catch (const std::exception&) {
+      error = "--frames " + range + ": expected FIRST:END (frame positions, END excluded), e.g. 100:120";
+      return false;
+    }
+    if (end <= first) {
+      error = "--frames " + range + ": END must be above FIRST";
+      return false;
+    }
+  }
+  recording::McapReader reader;
+  const recording::McapStatus st = reader.open(file);
+  if (!reader.has_header()) {
+    error = st.message;
+    return false;
+  }
+  if (!st.ok()) std::fprintf(stderr, "flatsight extract: WARNING: %s: reading the frames before the damage\n", st.message.c_str());
+  std::uint16_t frames_channel = 0;
+  for (const auto& [id, c] : reader.channels()) {
+    if (c.topic == dds::kFramesTopic && c.message_encoding == "cdr") frames_channel = id;
+  }
+  if (frames_channel == 0) {
+    error = file + ": no " + std::string(dds::kFramesTopic) + " channel";
+    return false;
+  }
+  std::uint64_t position = 0;
+  idl::Frame frame;
+  std::vector<std::uint8_t> pixels;
+  const recording::McapStatus reread = reader.for_each_message([&](const recording::McapMessageView& m) {
+    if (m.channel_id != frames_channel) return;
+    const std::uint64_t at = position++;
+    if (at < first || at >= end) return;
+    Input in;
+    in.name = file + "#" + std::to_string(at);
+    if (!dds::from_cdr<idl::FramePubSubType>(m.data, frame)) {
+      std::fprintf(stderr, "flatsight extract: %s: not a CDR Frame sample\n", in.name.c_str());
+      out.push_back(std::move(in));
+      return;
+    }
+    in.seq = frame.seq();
+    in.name = file + "#" + std::to_string(frame.seq());
+    const int bpp = frame.pixel_format() == idl::PixelFormat::MONO16 ? 2 : 1;
+    const std::size_t size = static_cast<std::size_t>(frame.step()) * frame.height();
+    std::string why;
+    if (frame.step() < frame.width() * static_cast<std::uint32_t>(bpp) || frame.width() == 0 || frame.height() == 0) {
+      why = "bad frame geometry";
+    } else if (frame.encoding() == idl::FrameEncoding::ZLIB) {
+      if (!recording::decode_zlib(frame.pixels(), size, pixels, &why)) why = "zlib pixels: " + why;
+    } else if (frame.pixels().size() != size) {
+      why = "RAW pixels of " + std::to_string(frame.pixels().size()) + " bytes, expected " + std::to_string(size);
+    } else {
+      pixels.assign(frame.pixels().begin(), frame.pixels().end());
+    }
+    if (!why.empty()) {
+      std::fprintf(stderr, "flatsight extract: %s: %s\n", in.name.c_str(), why.c_str());
+    } else {
+      cv::Mat wrapped(static_cast<int>(frame.height()), static_cast<int>(frame.width()), bpp == 2 ? CV_16UC1 : CV_8UC1,
+                      pixels.data(), frame.step());
+      in.image = wrapped.clone();
+    }
+    out.push_back(std::move(in));
+  });
+  if (!reread.ok()) {
+    error = reread.message;
+    return false;
+  }
+  if (out.empty()) {
+    error = file + ": no frame in " + range + " (the recording has " + std::to_string(position) + " frames)";
+    return false;
+  }
+  return true;
+}
 
 // Reads an image as CV_8UC1/CV_16UC1 in the requested channel; nullopt + message on failure.
 std::optional<cv::Mat> load_image(const std::string& path, const std::string& channel, bool transpose,
@@ -131,16 +232,37 @@ int run_extract(const ExtractOptions& o) {
     }
   }
 
+  std::vector<Input> inputs;
+  if (!o.recording.empty()) {
+    if (!load_recorded_frames(o.recording, o.frames, inputs, error)) {
+      std::fprintf(stderr, "flatsight extract: %s\n", error.c_str());
+      return 2;
+    }
+    if (!o.overlay.empty()) {
+      std::error_code ec;
+      std::filesystem::create_directories(o.overlay, ec);
+      if (ec) {
+        std::fprintf(stderr, "flatsight extract: %s: cannot create the directory (%s)\n", o.overlay.c_str(),
+                     ec.message().c_str());
+        return 2;
+      }
+    }
+  } else {
+    for (const std::string& path : o.images) inputs.push_back({path, std::nullopt, 0});
+  }
+  const std::size_t count = inputs.size();
+
   stripe::StripeExtractor extractor(params);
   stripe::ExtractionResult result;
   std::printf(lut ? "image,column,row,x_mm,z_mm\n" : "image,column,row\n");
   int failures = 0;
   std::size_t index = 0;
-  for (const std::string& path : o.images) {
+  for (Input& input : inputs) {
     ++index;
-    auto img = load_image(path, o.channel, o.transpose, error);
+    const std::string& path = input.name;
+    auto img = o.recording.empty() ? load_image(path, o.channel, o.transpose, error) : std::move(input.image);
     if (!img) {
-      std::fprintf(stderr, "flatsight extract: %s\n", error.c_str());
+      if (o.recording.empty()) std::fprintf(stderr, "flatsight extract: %s\n", error.c_str());
       ++failures;
       continue;
     }
@@ -175,11 +297,14 @@ int run_extract(const ExtractOptions& o) {
     std::fprintf(stderr,
                  "flatsight extract: [%zu/%zu] %s: %s, %d columns (%d measured, %d filled, %d gaps), "
                  "splines %d kept %d removed, residual %.3f px\n",
-                 index, o.images.size(), path.c_str(), stripe::to_string(result.status),
+                 index, count, path.c_str(), stripe::to_string(result.status),
                  result.columns_reported(), d.columns_measured, d.columns_filled, d.gaps_filled,
                  d.splines_kept, d.splines_removed, d.residual_rms_px);
     if (!o.overlay.empty()) {
-      const std::string out = overlay_path(o.overlay, path, o.images.size());
+      char name[48];
+      std::snprintf(name, sizeof(name), "frame_%06llu.png", static_cast<unsigned long long>(input.seq));
+      const std::string out = o.recording.empty() ? overlay_path(o.overlay, path, count)
+                                                  : (std::filesystem::path(o.overlay) / name).string();
       bool written = false;
       try {
         written = cv::imwrite(out, stripe::draw_overlay(*img, result));
@@ -226,10 +351,30 @@ void add_extract_verb(CLI::App& app, int& exit_code) {
   verb->add_flag("--fit-roll-path", o->fit_roll_path,
                  "instead of CSV, fit the roll-path quadratic to IMAGEs showing the stripe on the "
                  "empty roll path and print the 'roll_path:' line for the config file");
-  verb->add_option("IMAGE", o->images, "images (PNG, TIFF, ...; 8/16-bit, grey or colour)")
-      ->required()
-      ->check(CLI::ExistingFile);
-  verb->callback([o, &exit_code] { exit_code = run_extract(*o); });
+  auto* images = verb->add_option("IMAGE", o->images, "images (PNG, TIFF, ...; 8/16-bit, grey or colour)")
+                     ->check(CLI::ExistingFile);
+  auto* recording = verb->add_option(
+      "--recording", o->recording,
+      "instead of IMAGEs: frames of this recording (MCAP), as the extraction service decodes them; with\n"
+      "--overlay DIR, one DIR/frame_<seq>.png per frame");
+  recording->excludes(images)->check(CLI::ExistingFile);
+  auto* frames = verb->add_option("--frames", o->frames,
+                                  "with --recording: FIRST:END, the frames at positions FIRST to END-1 (from 0)");
+  frames->needs(recording);
+  recording->needs(frames);
+  verb->callback([o, &exit_code] {
+    if (o->images.empty() && o->recording.empty()) {
+      std::fprintf(stderr, "flatsight extract: give IMAGEs or --recording FILE --frames FIRST:END\n");
+      exit_code = 2;
+      return;
+    }
+    if (!o->recording.empty() && o->fit_roll_path) {
+      std::fprintf(stderr, "flatsight extract: --fit-roll-path takes IMAGEs, not --recording\n");
+      exit_code = 2;
+      return;
+    }
+    exit_code = run_extract(*o);
+  });
 }
 
 }  // namespace flatsight::tools

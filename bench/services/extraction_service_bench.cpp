@@ -61,6 +61,7 @@ struct Options {
   std::string scenario = std::string(FLATSIGHT_SOURCE_DIR_DEFAULT) + "/deploy/scenarios/demo.yaml";
   std::string service = std::string(FLATSIGHT_BIN_DIR_DEFAULT) + "/flatsight-extraction";
   std::string profiles = std::string(FLATSIGHT_SOURCE_DIR_DEFAULT) + "/deploy/fastdds/one_host.xml";
+  std::string service_profiles;
   int domain = -1;
   std::string out;
   std::string work_dir;
@@ -178,6 +179,10 @@ int main(int argc, char** argv) {
   app.add_option("--dds-profiles", opt.profiles, "Fast DDS XML profiles of both ends")
       ->check(CLI::ExistingFile)
       ->capture_default_str();
+  app.add_option("--service-dds-profiles", opt.service_profiles,
+                 "the service's own profiles, when they differ from this end's (e.g. its DDS Security "
+                 "identity, deploy/security/make-site; default: --dds-profiles)")
+      ->check(CLI::ExistingFile);
   app.add_option("--domain", opt.domain, "DDS domain (default: 100 + pid % 100)");
   app.add_option("--out", opt.out, "write the JSON report here (default: stdout)");
   app.add_option("--rt-priority", opt.rt_priority,
@@ -218,7 +223,7 @@ int main(int argc, char** argv) {
                                         "--domain",
                                         std::to_string(opt.domain),
                                         "--dds-profiles",
-                                        opt.profiles};
+                                        opt.service_profiles.empty() ? opt.profiles : opt.service_profiles};
   if (opt.rt_priority > 0) {
     // The camera's steady rate: the publisher (and the DDS threads created after this) must not
     // wait for a core either.

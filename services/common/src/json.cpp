@@ -39,6 +39,7 @@ const char* name_of(idl::RecorderAction a) {
     case idl::RecorderAction::START_PLAYBACK: return "START_PLAYBACK";
     case idl::RecorderAction::STOP_PLAYBACK: return "STOP_PLAYBACK";
     case idl::RecorderAction::QUERY: return "QUERY";
+    case idl::RecorderAction::SPLIT_RECORDING: return "SPLIT_RECORDING";
   }
   return "?";
 }
@@ -301,14 +302,30 @@ json to_json(const idl::RecorderCommand& c) {
           {"action", name_of(c.action())},
           {"file", c.file()},
           {"playback_rate", number(c.playback_rate())},
-          {"origin", c.origin()}};
+          {"origin", c.origin()},
+          {"name", c.name()},
+          {"topics", c.topics()}};
 }
 
 json to_json(const idl::RecorderStatus& s) {
   return {{"command_id", s.command_id()}, {"stamp_ns", s.stamp_ns()},
           {"state", name_of(s.state())},  {"file", s.file()},
           {"frames", s.frames()},         {"bytes", s.bytes()},
-          {"dropped", s.dropped()},       {"message", s.message()}};
+          {"dropped", s.dropped()},       {"message", s.message()},
+          {"command_refused", s.command_refused()},
+          {"mode", s.mode()},
+          {"name", s.name()},
+          {"topics", s.topics()},
+          {"part", s.part()},
+          {"messages", s.messages()},
+          {"frames_zlib", s.frames_zlib()},
+          {"frames_raw", s.frames_raw()},
+          {"compression_ratio", number(s.compression_ratio())},
+          {"duration_s", number(s.duration_s())},
+          {"free_disk_bytes", s.free_disk_bytes()},
+          {"last_error", s.last_error()},
+          {"files", s.files()},
+          {"pre_trigger_s", number(s.pre_trigger_s())}};
 }
 
 json to_json(const idl::Health& h) {

@@ -1,0 +1,38 @@
+# flatsight-recorder: example configuration (every key and its default: docs/recording.md).
+# Relative paths are taken from this file's directory.
+
+recordings_dir: /var/lib/flatsight/recordings   # every file the recorder writes or plays is in here
+topics: [flatsight/frames, flatsight/speed]      # recorded when a start names none (any flatsight topic)
+mode: manual                  # manual | per-strip (a file from each strip's head event to its tail)
+pre_trigger_s: 0              # seconds kept (compressed) in memory while idle; 0: off. E.g. 10
+pre_trigger_max_mb: 1024      # bound of that buffer
+
+compression:
+  workers: 2                  # threads compressing frames (ISA-L igzip, zlib streams)
+  level: 1                    # igzip level 0..3
+  backlog: 8                  # frames waiting for or in compression; beyond: stored RAW (counted)
+
+queue:
+  items: 256                  # samples waiting for the writer thread; beyond: dropped (counted)
+  max_mb: 512                 # their bytes
+  dds_frames: 16              # the DDS reader's frame queue (drop oldest, counted)
+  dds_samples: 256            # the DDS reader's queue of every other topic
+
+rotate:
+  max_mb: 0                   # a new part (_partN) once the file reaches this size; 0: never
+  max_s: 0                    # a new part after this many seconds; 0: never
+min_free_mb: 1024             # below this free space: no start, and a recording stops (error in the status)
+quota_mb: 0                   # the directory's .mcap files above this: oldest deleted after each file; 0: off
+
+file:
+  chunk_size_kb: 4096         # a crash loses at most the chunk being filled
+  fsync: none                 # none | every_chunk (a power loss then loses at most that chunk)
+
+calibration: ""               # calibration file recorded as flatsight.calibration (e.g. calibration.yaml)
+configs: {}                   # service: configuration file, each recorded as flatsight.config.<service>
+#  acquisition: acquisition.yaml
+#  extraction: extraction.yaml
+
+status_period_ms: 1000        # flatsight/recorder/status at least this often (and on every change)
+health:
+  period_ms: 1000

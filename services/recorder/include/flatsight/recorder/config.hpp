@@ -1,0 +1,26 @@
+#pragma once
+/// The configuration of flatsight-recorder (deploy/config/recorder.yaml documents each key).
+
+#include <string>
+#include <vector>
+
+#include "flatsight/recorder/recorder.hpp"
+
+namespace flatsight::recorder {
+
+struct RecorderConfig {
+  std::string file;          ///< the file read, "(defaults)" without one
+  RecorderOptions recorder;  ///< known_topics, software_version and host are the shell's to fill
+  std::size_t dds_queue_frames = 16;   ///< the DDS reader's queue of frames (drop oldest, counted)
+  std::size_t dds_queue_samples = 256;  ///< the DDS reader's queue of every other topic
+  int status_period_ms = 1000;          ///< status published at least this often
+  int health_period_ms = 1000;
+};
+
+/// Reads and checks `path` (empty: the defaults). `topics` are the names a recording may hold.
+/// Relative paths in the file are taken from its directory. False with one line per problem in
+/// `errors`, each naming the file and the key.
+bool load_config(const std::string& path, const std::vector<std::string>& topics, RecorderConfig& out,
+                 std::vector<std::string>* errors);
+
+}  // namespace flatsight::recorder

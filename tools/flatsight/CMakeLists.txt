@@ -28,6 +28,7 @@ add_executable(flatsight
   verb_simulate.cpp
   verb_calibrate.cpp
   verb_chain.cpp
+  verb_record.cpp
   verb_recording.cpp
   verb_replay.cpp
   verb_diff.cpp
@@ -48,6 +49,7 @@ target_link_libraries(flatsight PRIVATE
   flatsight_frame_stage
   flatsight::hmi_bridge_archive
   opencv_imgcodecs)
+target_compile_definitions(flatsight PRIVATE FLATSIGHT_VERSION="${PROJECT_VERSION}")
 flatsight_set_warnings(flatsight)
 
 install(TARGETS flatsight RUNTIME DESTINATION bin)

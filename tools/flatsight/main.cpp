@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
       "live DDS system (topics, echo, health)."};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Show the help of every verb");
+  app.set_version_flag("--version", "flatsight " FLATSIGHT_VERSION);
   int exit_code = 0;
   using namespace flatsight::tools;
   add_topics_verb(app, exit_code);
@@ -23,6 +24,7 @@ int main(int argc, char** argv) {
   add_extract_verb(app, exit_code);
   add_simulate_verb(app, exit_code);
   add_calibrate_verb(app, exit_code);
+  add_record_verb(app, exit_code);
   add_chain_verb(app, exit_code);
   add_recording_verb(app, exit_code);
   add_replay_verb(app, exit_code);

@@ -18,6 +18,7 @@ void add_map_verb(CLI::App& app, int& exit_code);
 void add_extract_verb(CLI::App& app, int& exit_code);
 void add_simulate_verb(CLI::App& app, int& exit_code);
 void add_calibrate_verb(CLI::App& app, int& exit_code);
+void add_record_verb(CLI::App& app, int& exit_code);
 void add_recording_verb(CLI::App& app, int& exit_code);
 void add_replay_verb(CLI::App& app, int& exit_code);
 void add_diff_verb(CLI::App& app, int& exit_code);

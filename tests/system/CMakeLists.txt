@@ -28,6 +28,10 @@ flatsight_add_test(NAME system_hmi_bridge SOURCES hmi_bridge_test.cpp
   LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 600)
 add_dependencies(system_hmi_bridge flatsight-hmi-bridge)
 
+flatsight_add_test(NAME system_recorder SOURCES recorder_test.cpp
+  LIBS flatsight_test_support flatsight::dds flatsight::recording LABELS system TIMEOUT 300)
+add_dependencies(system_recorder flatsight flatsight-acquisition flatsight-recorder)
+
 # Intrinsic calibration on OpenCV's own sample views (Debian opencv-doc, read at test time) and on
 # the real chessboard views, against plain OpenCV on the same views.
 flatsight_add_test(NAME system_calibrate_opencv_views SOURCES calibrate_opencv_views_test.cpp

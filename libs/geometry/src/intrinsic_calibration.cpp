@@ -52,7 +52,9 @@ bool ChessboardSpec::validate(std::string* error) const {
 bool DetectionOptions::validate(std::string* error) const {
   if (!(warn_edge_width_ratio > 0.0)) return fail(error, "warn_edge_width_ratio: expected > 0");
   if (!(max_edge_width_ratio >= warn_edge_width_ratio))
-    return fail(error, "max_edge_width_ratio: expected >= warn_edge_width_ratio");
+    return fail(error, "max_edge_width_ratio " + std::to_string(max_edge_width_ratio) +
+                           ": expected >= warn_edge_width_ratio (" +
+                           std::to_string(warn_edge_width_ratio) + ")");
   if (!(max_edge_width_px >= 0.0)) return fail(error, "max_edge_width_px: expected >= 0 (0 = none)");
   if (!(border_px >= 0.0)) return fail(error, "border_px: expected >= 0");
   if (!(min_corner_fraction > 0.0 && min_corner_fraction <= 1.0))

@@ -183,6 +183,13 @@ TEST_CASE("the blur check is relative to the squares' size in the image", "[geom
   strict.max_edge_width_px = 0.9 * v.edge_width_px;
   const auto s = geometry::detect_chessboard(t.image, board_of(spec), strict, "strict.png");
   CHECK(s.status == ViewStatus::blurred);
+  // A rejection limit below the warning limit is a configuration error naming both.
+  geometry::DetectionOptions bad;
+  bad.max_edge_width_ratio = 0.1;
+  std::string why;
+  CHECK_FALSE(bad.validate(&why));
+  CHECK(why.find("max_edge_width_ratio 0.1") != std::string::npos);
+  CHECK(why.find("warn_edge_width_ratio (0.14") != std::string::npos);
 }
 
 TEST_CASE("an image without a board is rejected as not found", "[geometry]") {

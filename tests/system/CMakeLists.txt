@@ -121,3 +121,7 @@ flatsight_add_test(NAME system_playback SOURCES playback_test.cpp
   LIBS flatsight_test_support flatsight::dds flatsight::recording flatsight::sim LABELS system TIMEOUT 300)
 target_include_directories(system_playback PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 add_dependencies(system_playback flatsight flatsight-acquisition flatsight-extraction flatsight-integration)
+
+flatsight_add_test(NAME system_recording_tools SOURCES recording_tools_test.cpp
+  LIBS flatsight_test_support flatsight::recording flatsight::dds LABELS system TIMEOUT 300)
+add_dependencies(system_recording_tools flatsight)

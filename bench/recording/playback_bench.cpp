@@ -13,6 +13,8 @@
 // The goal: >= 500 frames/s read and published.
 //
 // Run: build/bench/bench_playback [--frames N] [--repeat R] [--out FILE]   (JSON on stdout)
+#include <sys/resource.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -52,6 +54,14 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
+/// CPU time of this process so far (all threads), seconds.
+double cpu_seconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
 std::uint16_t add_channel(fs::recording::McapWriter& w, const char* topic) {
   const fs::dds::TopicType* type = fs::dds::topic_type_of(topic);
   const std::string_view text = fs::dds::idl_text(type->idl_file);
@@ -62,6 +72,7 @@ std::uint16_t add_channel(fs::recording::McapWriter& w, const char* topic) {
 
 struct Written {
   std::vector<std::vector<std::uint8_t>> raw;  // the distinct frames' pixels
+  std::vector<std::vector<std::uint8_t>> zlib;  // and their zlib streams
   std::uint64_t frames = 0, bytes = 0, encoded_bytes = 0;
 };
 
@@ -95,6 +106,7 @@ Written write_recording(const std::string& scenario_file, const std::string& pat
     frame.source("emulator:" + load.scenario.name);
     std::vector<std::uint8_t> z;
     if (!fs::recording::encode_zlib(w.raw.back(), z)) std::exit(2);
+    w.zlib.push_back(z);
     frame.pixels(std::move(z));
     encoded.push_back(std::move(frame));
   }
@@ -217,7 +229,7 @@ int main(int argc, char** argv) {
       "bench_playback: RecordingPlayer at rate max on recordings of emulated 1280x1024 8-bit frames (demo, "
       "adverse_all): frames/s read and decoded, and read, decoded and published over Fast DDS to a reader in "
       "another process with flow control; time per frame as a ratio to a memcpy of the frame. JSON on stdout."};
-  int distinct = 24, repeat = 20, domain = -1, peer_domain = -1;
+  int distinct = 24, repeat = 20, domain = -1, peer_domain = -1, decode_threads = 2;
   std::string out, dir = "/tmp";
   std::string profiles = std::string(FLATSIGHT_SOURCE_DIR_DEFAULT) + "/deploy/fastdds/one_host.xml";
   app.add_option("--frames", distinct, "distinct frames rendered per scenario (default 24)")->check(CLI::Range(1, 1000));
@@ -227,6 +239,8 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "also write the JSON to FILE");
   app.add_option("--dds-profiles", profiles, "Fast DDS XML profiles of both ends (default deploy/fastdds/one_host.xml)");
   app.add_option("--domain", domain, "DDS domain (default: 100 + pid % 100)");
+  app.add_option("--decode-threads", decode_threads, "the player's decode threads (default 2)")
+      ->check(CLI::Range(1, 16));
   app.add_option("--peer", peer_domain, "internal: run as the receiving peer on DOMAIN");
   CLI11_PARSE(app, argc, argv);
   if (peer_domain >= 0) return run_peer(peer_domain, profiles);
@@ -239,7 +253,8 @@ int main(int argc, char** argv) {
                        {"cpus", std::thread::hardware_concurrency()},
                        {"distinct_frames", distinct},
                        {"repeat", repeat},
-                       {"flow_window", 2}};
+                       {"flow_window", 2},
+                       {"decode_threads", decode_threads}};
   {
     double load[3] = {0, 0, 0};
     if (getloadavg(load, 3) == 3) report["context"]["load_avg"] = {load[0], load[1], load[2]};
@@ -264,22 +279,38 @@ int main(int argc, char** argv) {
     r["compression_ratio"] = static_cast<double>(w.bytes) / static_cast<double>(w.encoded_bytes);
     const double copy_us = memcpy_us(w.raw.front());
     r["memcpy_us"] = copy_us;
+    {  // zlib's inflate alone (decode_zlib), one thread: the floor of read+decode per core
+      std::vector<std::uint8_t> inflated;
+      const auto start = Clock::now();
+      int n = 0;
+      for (int k = 0; k < 3; ++k) {
+        for (std::size_t i = 0; i < w.zlib.size(); ++i, ++n) {
+          if (!fs::recording::decode_zlib(w.zlib[i], w.raw[i].size(), inflated) || inflated != w.raw[i]) std::exit(3);
+        }
+      }
+      const double us = seconds_since(start) * 1e6 / n;
+      r["inflate_only"] = {{"us_per_frame", us}, {"x_memcpy", us / copy_us}, {"frames_per_s_one_core", 1e6 / us}};
+    }
 
     {  // read + decode
       fs::dds::PlaybackOptions o;
       o.max = true;
+      o.decode_threads = decode_threads;
       fs::dds::RecordingPlayer player;
       if (!player.open(path, o).ok()) return 1;
       CountingSink sink;
+      const double cpu0 = cpu_seconds();
       const auto start = Clock::now();
       player.play(sink);
       const double s = seconds_since(start);
+      const double cpu = cpu_seconds() - cpu0;
       const auto p = player.progress();
       r["read_decode"] = {{"frames", sink.frames},
                           {"seconds", s},
                           {"frames_per_s", static_cast<double>(sink.frames) / s},
                           {"us_per_frame", s * 1e6 / static_cast<double>(sink.frames)},
                           {"x_memcpy", s * 1e6 / static_cast<double>(sink.frames) / copy_us},
+                          {"cpu_ms_per_frame", cpu * 1e3 / static_cast<double>(sink.frames)},
                           {"undecodable", p.frames_undecodable}};
     }
     {  // read + decode + publish, flow control on the peer's strip profiles
@@ -287,6 +318,7 @@ int main(int argc, char** argv) {
       fs::dds::PlaybackOptions o;
       o.max = true;
       o.flow_window = 2;
+      o.decode_threads = decode_threads;
       fs::dds::RecordingPlayer player;
       if (!player.open(path, o).ok()) return 1;
       DdsSink sink(*participant);
@@ -304,9 +336,11 @@ int main(int argc, char** argv) {
           if (item) player.acknowledge(item->sample.frame_seq());
         }
       });
+      const double cpu0 = cpu_seconds();
       const auto start = Clock::now();
       player.play(sink);
       const double s = seconds_since(start);
+      const double cpu = cpu_seconds() - cpu0;
       done = true;
       acks.join();
       const auto p = player.progress();
@@ -318,6 +352,7 @@ int main(int argc, char** argv) {
                                   {"frames_per_s", static_cast<double>(p.frames) / s},
                                   {"us_per_frame", s * 1e6 / static_cast<double>(p.frames)},
                                   {"x_memcpy", s * 1e6 / static_cast<double>(p.frames) / copy_us},
+                                  {"cpu_ms_per_frame", cpu * 1e3 / static_cast<double>(p.frames)},
                                   {"peer_exit", rc},
                                   {"peer_received", received},
                                   {"peer_lost_by_seq", lost},

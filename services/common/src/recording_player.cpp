@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <exception>
+#include <thread>
 
 #include <flatsight/idl/FramePubSubTypes.h>
 #include <flatsight/idl/SpeedSamplePubSubTypes.h>
@@ -56,6 +57,9 @@ bool PlaybackOptions::validate(std::string* error) const {
   if (!(credit_timeout_s > 0.0 && std::isfinite(credit_timeout_s))) {
     return fail("playback credit_timeout_s: expected a time > 0, got '" + number_text(credit_timeout_s) + "'");
   }
+  if (decode_threads < 1 || decode_threads > 16) {
+    return fail("playback decode_threads: expected 1 to 16, got " + std::to_string(decode_threads));
+  }
   if (source.size() > 64) return fail("playback source: at most 64 characters, got " + std::to_string(source.size()));
   return true;
 }
@@ -101,8 +105,32 @@ struct RecordingPlayer::Pass {
   }
 };
 
-RecordingPlayer::RecordingPlayer()
-    : frame_(std::make_unique<idl::Frame>()), speed_(std::make_unique<idl::SpeedSample>()) {}
+// One message read ahead: its fields, its bytes, and once ready its decoded sample.
+struct RecordingPlayer::Job {
+  enum class Kind { kFrame, kSpeed, kOther, kEndOfPass, kEnd } kind = Kind::kEnd;
+  std::uint16_t topic = 0;  // index into options_.topics + 1
+  std::uint32_t sequence = 0;
+  std::uint64_t log_time_ns = 0, publish_time_ns = 0, offset = 0;
+  bool in_chunk = false;
+  std::vector<std::uint8_t> cdr;
+  idl::Frame frame;  // reused: its buffers keep their capacity between frames
+  idl::SpeedSample speed;
+  std::vector<std::uint8_t> pixels;
+  bool claimed = false, ready = false, good = true;
+  std::string why;
+  McapStatus status;  // kEnd: how reading ended
+};
+
+// The jobs in file order, and the free ones. Guarded by the player's mutex_; every change is
+// signalled on wake_.
+struct RecordingPlayer::Pipeline {
+  std::vector<std::unique_ptr<Job>> storage;
+  std::vector<Job*> free;
+  std::deque<Job*> queue;
+  bool quit = false;  // play() is leaving: the reader and the decoders end
+};
+
+RecordingPlayer::RecordingPlayer() = default;
 RecordingPlayer::~RecordingPlayer() = default;
 
 const std::string& RecordingPlayer::warning() const { return warning_; }
@@ -222,49 +250,156 @@ bool RecordingPlayer::wait_for_credit() {
   return true;
 }
 
-void RecordingPlayer::deliver(Pass& pass, const McapMessageView& message) {
-  {
-    std::lock_guard lock(mutex_);
-    if (stop_requested_) throw StopPlaying{};
-  }
-  if (message.channel_id >= channel_topic_.size() || channel_topic_[message.channel_id] == 0) return;
-  const std::string& topic = options_.topics[channel_topic_[message.channel_id] - 1u];
-  const auto start = reader_.counts().message_start_time_ns;
-  const std::uint64_t position = message.log_time_ns > start ? message.log_time_ns - start : 0;
-
-  enum class Kind { kFrame, kSpeed, kOther } kind = Kind::kOther;
-  if (topic == kFramesTopic) {
-    kind = Kind::kFrame;
-    idl::Frame& f = *frame_;
-    std::string why;
-    bool good = from_cdr<idl::FramePubSubType>(message.data, f);
-    if (!good) why = "not a valid Frame sample";
-    const std::uint64_t size = good ? static_cast<std::uint64_t>(f.height()) * f.step() : 0;
-    if (good && size > idl::FRAME_MAX_BYTES) {
-      good = false;
-      why = "height * step " + std::to_string(size) + " bytes exceeds FRAME_MAX_BYTES";
-    }
-    if (good && f.encoding() == idl::FrameEncoding::ZLIB) {
-      good = recording::decode_zlib(f.pixels(), static_cast<std::size_t>(size), pixels_, &why);
-      if (good) {
-        f.pixels().swap(pixels_);
-        f.encoding(idl::FrameEncoding::RAW);
-      }
-    } else if (good && f.pixels().size() != size) {
-      good = false;
-      why = "RAW pixels of " + std::to_string(f.pixels().size()) + " bytes, height * step is " +
-            std::to_string(size);
-    }
-    if (!good) {
+void RecordingPlayer::read_ahead(Pipeline& pipeline) {
+  // Takes a free job, waiting for one; throws StopPlaying when play() is leaving.
+  auto take = [&]() -> Job* {
+    std::unique_lock lock(mutex_);
+    wake_.wait(lock, [&] { return pipeline.quit || stop_requested_ || !pipeline.free.empty(); });
+    if (pipeline.quit || stop_requested_) throw StopPlaying{};
+    Job* job = pipeline.free.back();
+    pipeline.free.pop_back();
+    return job;
+  };
+  auto push = [&](Job* job) {
+    {
       std::lock_guard lock(mutex_);
-      ++progress_.frames_undecodable;
-      progress_.position_ns = position;
-      progress_.last_error = path_ + ": frame at offset " +
-                             std::to_string(message.chunk_offset != 0 ? message.chunk_offset : message.record_offset) +
-                             (message.chunk_offset != 0 ? " (chunk)" : "") + ", sequence " +
-                             std::to_string(message.sequence) + " skipped: " + why;
-      return;
+      pipeline.queue.push_back(job);
     }
+    wake_.notify_all();
+  };
+  try {
+    while (true) {
+      const McapStatus status = reader_.for_each_message([&](const McapMessageView& m) {
+        if (m.channel_id >= channel_topic_.size() || channel_topic_[m.channel_id] == 0) return;
+        Job* job = take();
+        job->topic = channel_topic_[m.channel_id];
+        const std::string& topic = options_.topics[job->topic - 1u];
+        job->kind = topic == kFramesTopic ? Job::Kind::kFrame
+                    : topic == kSpeedTopic ? Job::Kind::kSpeed
+                                           : Job::Kind::kOther;
+        job->sequence = m.sequence;
+        job->log_time_ns = m.log_time_ns;
+        job->publish_time_ns = m.publish_time_ns;
+        job->in_chunk = m.chunk_offset != 0;
+        job->offset = job->in_chunk ? m.chunk_offset : m.record_offset;
+        job->cdr.assign(m.data.begin(), m.data.end());
+        job->claimed = job->kind != Job::Kind::kFrame;
+        job->ready = job->kind != Job::Kind::kFrame;
+        job->good = true;
+        if (job->kind == Job::Kind::kSpeed) {
+          job->good = from_cdr<idl::SpeedSamplePubSubType>(job->cdr, job->speed);
+          if (!job->good) job->why = "not a valid SpeedSample";
+        }
+        push(job);
+      });
+      Job* job = take();
+      job->claimed = job->ready = true;
+      if (!status.ok()) {
+        job->kind = Job::Kind::kEnd;
+        job->status = status;
+        push(job);
+        return;
+      }
+      job->kind = Job::Kind::kEndOfPass;
+      push(job);
+      if (!options_.loop) {
+        Job* end = take();
+        end->claimed = end->ready = true;
+        end->kind = Job::Kind::kEnd;
+        end->status = {};
+        push(end);
+        return;
+      }
+    }
+  } catch (const StopPlaying&) {
+  } catch (const std::exception& e) {
+    std::lock_guard lock(mutex_);
+    if (!pipeline.free.empty()) {
+      Job* job = pipeline.free.back();
+      pipeline.free.pop_back();
+      job->kind = Job::Kind::kEnd;
+      job->claimed = job->ready = true;
+      job->status = {McapError::io, 0, path_ + ": playback failed: " + e.what()};
+      pipeline.queue.push_back(job);
+    } else {
+      pipeline.quit = true;
+    }
+    wake_.notify_all();
+  }
+}
+
+void RecordingPlayer::decode_frames(Pipeline& pipeline) {
+  while (true) {
+    Job* job = nullptr;
+    {
+      std::unique_lock lock(mutex_);
+      wake_.wait(lock, [&] {
+        if (pipeline.quit || stop_requested_) return true;
+        for (Job* j : pipeline.queue) {
+          if (!j->claimed) return true;
+        }
+        return false;
+      });
+      if (pipeline.quit || stop_requested_) return;
+      for (Job* j : pipeline.queue) {
+        if (!j->claimed) {
+          job = j;
+          break;
+        }
+      }
+      job->claimed = true;
+    }
+    decode_frame(*job);
+    {
+      std::lock_guard lock(mutex_);
+      job->ready = true;
+    }
+    wake_.notify_all();
+  }
+}
+
+void RecordingPlayer::decode_frame(Job& job) const {
+  idl::Frame& f = job.frame;
+  job.good = from_cdr<idl::FramePubSubType>(job.cdr, f);
+  if (!job.good) {
+    job.why = "not a valid Frame sample";
+    return;
+  }
+  const std::uint64_t size = static_cast<std::uint64_t>(f.height()) * f.step();
+  if (size > idl::FRAME_MAX_BYTES) {
+    job.good = false;
+    job.why = "height * step " + std::to_string(size) + " bytes exceeds FRAME_MAX_BYTES";
+  } else if (f.encoding() == idl::FrameEncoding::ZLIB) {
+    job.good = recording::decode_zlib(f.pixels(), static_cast<std::size_t>(size), job.pixels, &job.why);
+    if (job.good) {
+      f.pixels().swap(job.pixels);
+      f.encoding(idl::FrameEncoding::RAW);
+    }
+  } else if (f.pixels().size() != size) {
+    job.good = false;
+    job.why = "RAW pixels of " + std::to_string(f.pixels().size()) + " bytes, height * step is " +
+              std::to_string(size);
+  }
+}
+
+void RecordingPlayer::deliver(Pass& pass, Job& job) {
+  const std::string& topic = options_.topics[job.topic - 1u];
+  const auto start = reader_.counts().message_start_time_ns;
+  const std::uint64_t position = job.log_time_ns > start ? job.log_time_ns - start : 0;
+  using Kind = Job::Kind;
+
+  if (!job.good) {
+    std::lock_guard lock(mutex_);
+    if (job.kind == Kind::kFrame) ++progress_.frames_undecodable;
+    if (job.kind == Kind::kSpeed) ++progress_.samples_undecodable;
+    progress_.position_ns = position;
+    progress_.last_error = path_ + ": " + (job.kind == Kind::kFrame ? "frame" : "speed sample") + " at offset " +
+                           std::to_string(job.offset) + (job.in_chunk ? " (chunk)" : "") + ", sequence " +
+                           std::to_string(job.sequence) + " skipped: " + job.why;
+    return;
+  }
+  if (job.kind == Kind::kFrame) {
+    idl::Frame& f = job.frame;
     if (!pass.frame_seen || f.seq() < pass.frame_seq_min) pass.frame_seq_min = f.seq();
     if (!pass.frame_seen || f.seq() > pass.frame_seq_max) pass.frame_seq_max = f.seq();
     if (!pass.frame_seen || f.stamp_ns() < pass.frame_stamp_min) pass.frame_stamp_min = f.stamp_ns();
@@ -275,18 +410,8 @@ void RecordingPlayer::deliver(Pass& pass, const McapMessageView& message) {
     f.seq(f.seq() + pass.frame_seq_offset);
     f.stamp_ns(f.stamp_ns() + pass.stamp_offset_ns);
     if (!options_.source.empty()) f.source(options_.source);
-  } else if (topic == kSpeedTopic) {
-    kind = Kind::kSpeed;
-    idl::SpeedSample& s = *speed_;
-    if (!from_cdr<idl::SpeedSamplePubSubType>(message.data, s)) {
-      std::lock_guard lock(mutex_);
-      ++progress_.samples_undecodable;
-      progress_.position_ns = position;
-      progress_.last_error = path_ + ": speed sample at offset " +
-                             std::to_string(message.chunk_offset != 0 ? message.chunk_offset : message.record_offset) +
-                             ", sequence " + std::to_string(message.sequence) + " skipped: not a valid SpeedSample";
-      return;
-    }
+  } else if (job.kind == Kind::kSpeed) {
+    idl::SpeedSample& s = job.speed;
     if (!pass.speed_seen || s.seq() < pass.speed_seq_min) pass.speed_seq_min = s.seq();
     if (!pass.speed_seen || s.seq() > pass.speed_seq_max) pass.speed_seq_max = s.seq();
     pass.speed_seen = true;
@@ -301,10 +426,10 @@ void RecordingPlayer::deliver(Pass& pass, const McapMessageView& message) {
     if (!pass.started) {
       pass.started = true;
       pass.wall0 = Clock::now() + pass.start_delay;
-      pass.base_publish_ns = message.publish_time_ns;
+      pass.base_publish_ns = job.publish_time_ns;
     }
-    if (message.publish_time_ns > pass.base_publish_ns) {
-      const double offset_ns = static_cast<double>(message.publish_time_ns - pass.base_publish_ns) / options_.rate;
+    if (job.publish_time_ns > pass.base_publish_ns) {
+      const double offset_ns = static_cast<double>(job.publish_time_ns - pass.base_publish_ns) / options_.rate;
       const auto target = pass.wall0 + std::chrono::duration_cast<Clock::duration>(
                                            std::chrono::duration<double, std::nano>(offset_ns));
       std::unique_lock lock(mutex_);
@@ -317,37 +442,39 @@ void RecordingPlayer::deliver(Pass& pass, const McapMessageView& message) {
         ++progress_.schedule_resets;
       }
     }
-  } else if (kind == Kind::kFrame && options_.flow_window > 0) {
+  } else if (job.kind == Kind::kFrame && options_.flow_window > 0) {
     if (!wait_for_credit()) throw StopPlaying{};
   }
 
   bool ok = true;
-  switch (kind) {
+  switch (job.kind) {
     case Kind::kFrame:
       if (options_.max && options_.flow_window > 0) {
         std::lock_guard lock(mutex_);
-        in_flight_.push_back(frame_->seq());
+        in_flight_.push_back(job.frame.seq());
       }
-      ok = pass.sink->on_frame(*frame_);
+      ok = pass.sink->on_frame(job.frame);
       break;
     case Kind::kSpeed:
-      ok = pass.sink->on_speed(*speed_);
+      ok = pass.sink->on_speed(job.speed);
       break;
-    case Kind::kOther:
-      ok = pass.sink->on_sample(topic, message.data);
+    default:
+      ok = pass.sink->on_sample(topic, job.cdr);
       break;
   }
   std::lock_guard lock(mutex_);
   ++progress_.messages;
-  if (kind == Kind::kFrame) ++progress_.frames;
-  if (kind == Kind::kSpeed) ++progress_.speed_samples;
-  if (kind == Kind::kOther) ++progress_.other_samples;
+  if (job.kind == Kind::kFrame) ++progress_.frames;
+  if (job.kind == Kind::kSpeed) ++progress_.speed_samples;
+  if (job.kind == Kind::kOther) ++progress_.other_samples;
   if (!ok) ++progress_.sink_failures;
   progress_.position_ns = position;
 }
 
 McapStatus RecordingPlayer::play(PlaybackSink& sink) {
   if (!opened_) return {McapError::invalid_argument, 0, path_ + ": play() before a successful open()"};
+  Pipeline pipeline;
+  const auto jobs = static_cast<std::size_t>(2 * options_.decode_threads + 2);
   {
     std::lock_guard lock(mutex_);
     const auto pass_messages = progress_.pass_messages;
@@ -357,39 +484,83 @@ McapStatus RecordingPlayer::play(PlaybackSink& sink) {
     progress_.duration_ns = duration;
     progress_.playing = true;
     in_flight_.clear();
+    for (std::size_t i = 0; i < jobs; ++i) {
+      pipeline.storage.push_back(std::make_unique<Job>());
+      pipeline.free.push_back(pipeline.storage.back().get());
+    }
   }
+  std::thread reader;
+  std::vector<std::thread> decoders;
   Pass pass;
   pass.sink = &sink;
   McapStatus status;
   bool stopped = false;
   try {
+    reader = std::thread([this, &pipeline] { read_ahead(pipeline); });
+    for (int i = 0; i < options_.decode_threads; ++i) {
+      decoders.emplace_back([this, &pipeline] { decode_frames(pipeline); });
+    }
     while (true) {
-      status = reader_.for_each_message([&](const McapMessageView& m) { deliver(pass, m); });
-      if (!status.ok()) break;
+      Job* job = nullptr;
       {
-        std::lock_guard lock(mutex_);
-        ++progress_.passes;
+        std::unique_lock lock(mutex_);
+        wake_.wait(lock, [&] {
+          return stop_requested_ || pipeline.quit || (!pipeline.queue.empty() && pipeline.queue.front()->ready);
+        });
         if (stop_requested_) throw StopPlaying{};
+        if (pipeline.quit) {  // the reader could not even report its failure
+          status = {McapError::io, 0, path_ + ": playback failed"};
+          break;
+        }
+        job = pipeline.queue.front();
+        pipeline.queue.pop_front();
       }
-      if (!options_.loop) break;
-      // The next pass continues the stream: seq rises by 1 from the last and time goes on by one
-      // frame period after the last sample.
-      Pass next;
-      next.sink = &sink;
-      next.index = pass.index + 1;
-      // The frames' own period when there are frames (so the next pass's first frame comes one
-      // period after the last), else the mean spacing of all samples.
-      const bool by_frames = pass.frames > 1;
-      const std::int64_t span = by_frames ? pass.frame_stamp_max - pass.frame_stamp_min
-                                          : (pass.stamp_seen ? pass.stamp_max - pass.stamp_min : 0);
-      const std::uint64_t samples = by_frames ? pass.frames : pass.samples;
-      const std::int64_t period = samples > 1 ? span / static_cast<std::int64_t>(samples - 1) : 1'000'000;
-      next.stamp_offset_ns = pass.stamp_offset_ns + span + std::max<std::int64_t>(period, 1);
-      next.frame_seq_offset = pass.frame_seq_offset + (pass.frame_seen ? pass.frame_seq_max - pass.frame_seq_min + 1 : 0);
-      next.speed_seq_offset = pass.speed_seq_offset + (pass.speed_seen ? pass.speed_seq_max - pass.speed_seq_min + 1 : 0);
-      next.start_delay = std::chrono::nanoseconds(
-          options_.max ? 0 : static_cast<std::int64_t>(static_cast<double>(period) / options_.rate));
-      pass = next;
+      auto release = [&] {
+        {
+          std::lock_guard lock(mutex_);
+          pipeline.free.push_back(job);
+        }
+        wake_.notify_all();
+      };
+      if (job->kind == Job::Kind::kEnd) {
+        status = job->status;
+        release();
+        break;
+      }
+      if (job->kind == Job::Kind::kEndOfPass) {
+        release();
+        {
+          std::lock_guard lock(mutex_);
+          ++progress_.passes;
+        }
+        // The next pass continues the stream: seq rises by 1 from the last, and time goes on by
+        // one frame period (the frames' own when there are frames, else the mean spacing of the
+        // samples) after the last sample.
+        Pass next;
+        next.sink = &sink;
+        next.index = pass.index + 1;
+        const bool by_frames = pass.frames > 1;
+        const std::int64_t span = by_frames ? pass.frame_stamp_max - pass.frame_stamp_min
+                                            : (pass.stamp_seen ? pass.stamp_max - pass.stamp_min : 0);
+        const std::uint64_t samples = by_frames ? pass.frames : pass.samples;
+        const std::int64_t period = samples > 1 ? span / static_cast<std::int64_t>(samples - 1) : 1'000'000;
+        next.stamp_offset_ns = pass.stamp_offset_ns + span + std::max<std::int64_t>(period, 1);
+        next.frame_seq_offset =
+            pass.frame_seq_offset + (pass.frame_seen ? pass.frame_seq_max - pass.frame_seq_min + 1 : 0);
+        next.speed_seq_offset =
+            pass.speed_seq_offset + (pass.speed_seen ? pass.speed_seq_max - pass.speed_seq_min + 1 : 0);
+        next.start_delay = std::chrono::nanoseconds(
+            options_.max ? 0 : static_cast<std::int64_t>(static_cast<double>(period) / options_.rate));
+        pass = next;
+        continue;
+      }
+      try {
+        deliver(pass, *job);
+      } catch (...) {
+        release();
+        throw;
+      }
+      release();
     }
   } catch (const StopPlaying&) {
     stopped = true;
@@ -397,6 +568,13 @@ McapStatus RecordingPlayer::play(PlaybackSink& sink) {
   } catch (const std::exception& e) {
     status = {McapError::io, 0, path_ + ": playback failed: " + e.what()};
   }
+  {
+    std::lock_guard lock(mutex_);
+    pipeline.quit = true;
+  }
+  wake_.notify_all();
+  if (reader.joinable()) reader.join();
+  for (auto& t : decoders) t.join();
   std::lock_guard lock(mutex_);
   progress_.playing = false;
   progress_.stopped = stopped;

@@ -21,6 +21,8 @@
 /// (acknowledge(), e.g. the extraction's strip profile for that frame).
 ///
 /// Threads: open() and play() on one thread; stop(), acknowledge() and progress() from any thread.
+/// Inside play(), a reader thread reads the file ahead (a few messages) and `decode_threads`
+/// threads inflate frames; the sink is called on the thread of play(), in file order.
 /// Nothing throws out of this class.
 
 #include <atomic>
@@ -63,6 +65,10 @@ struct PlaybackOptions {
   bool loop = false;
   /// Written into Frame.source and SpeedSample.source (string<64>); empty: as recorded.
   std::string source = "recording";
+  /// Threads that inflate frames ahead of their delivery (1..16). Inflating a 1280 x 1024 frame
+  /// takes several ms: at rate max it is what limits playback, and frames are inflated in
+  /// parallel, then delivered in file order.
+  int decode_threads = 2;
 
   /// True when the options can be used; otherwise *error names the option and the value.
   bool validate(std::string* error) const;
@@ -141,8 +147,13 @@ class RecordingPlayer {
 
  private:
   struct Pass;
+  struct Job;
+  struct Pipeline;
   bool wait_for_credit();
-  void deliver(Pass& pass, const recording::McapMessageView& message);
+  void read_ahead(Pipeline& pipeline);
+  void decode_frames(Pipeline& pipeline);
+  void decode_frame(Job& job) const;
+  void deliver(Pass& pass, Job& job);
 
   recording::McapReader reader_;
   PlaybackOptions options_;
@@ -158,9 +169,6 @@ class RecordingPlayer {
   std::deque<std::uint64_t> in_flight_;
   PlaybackProgress progress_;
 
-  std::unique_ptr<idl::Frame> frame_;  // reused between frames: its buffers keep their capacity
-  std::unique_ptr<idl::SpeedSample> speed_;
-  std::vector<std::uint8_t> pixels_;
 };
 
 }  // namespace flatsight::dds

@@ -74,7 +74,7 @@ try {
       if (strip) {
         listed = await a.evaluate((id) => {
           const row = document.querySelector('#history tr[data-strip="' + id + '"]');
-          return !!row && !row.textContent.includes('no tail yet');
+          return !!row && row.dataset.complete === 'true';
         }, strip);
       }
       await sleep(80);

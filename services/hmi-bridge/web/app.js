@@ -41,6 +41,10 @@ function diverging(t) {
   return t >= 0 ? [hi, g, g] : [g, g, hi];
 }
 const GREY = [160, 160, 160];
+// A map row's I-units as 32-bit floats, NaN where not valid: half the memory of a JS array, and
+// no garbage per value over a long strip.
+const packRow = (values) => Float32Array.from(values, (v) => (v === null ? NaN : v));
+const invalid = (v) => v === null || v === undefined || Number.isNaN(v);
 
 // The scale of a set of rows: signed if any value is negative; limit the 99th percentile of |I|
 // rounded up (a few false points must not wash out the map).
@@ -48,7 +52,7 @@ function colourScale(rows) {
   const mags = [];
   let lo = 0, hi = 0;
   for (const r of rows) for (const v of r.iunits) {
-    if (v === null) continue;
+    if (invalid(v)) continue;
     lo = Math.min(lo, v); hi = Math.max(hi, v);
     mags.push(Math.abs(v));
   }
@@ -101,7 +105,9 @@ function drawMap(c, rows, widthMm, windowM) {
   const n = last.iunits.length;
   // Cells: each pixel row shows the profile whose interval centre is nearest (as the PNG).
   const W = Math.round(pw * ratio), H = Math.round(ph * ratio);
-  const img = ctx.createImageData(W, H);
+  // One pixel buffer per canvas, reused at every redraw.
+  if (!c._img || c._img.width !== W || c._img.height !== H) c._img = ctx.createImageData(W, H);
+  const img = c._img;
   const centres = visible.map((r) => 0.5 * (r.start_m + r.end_m));
   const measuredTo = last.end_m;
   let k = 0;
@@ -117,7 +123,7 @@ function drawMap(c, rows, widthMm, windowM) {
     for (let px = 0; px < W; ++px) {
       const j = Math.min(row.length - 1, Math.floor(((px + 0.5) / W) * row.length));
       const v = row[j];
-      const col = v === null || v === undefined ? GREY : sc.colour(v);
+      const col = invalid(v) ? GREY : sc.colour(v);
       const o = base + px * 4;
       img.data[o] = col[0]; img.data[o + 1] = col[1]; img.data[o + 2] = col[2]; img.data[o + 3] = 255;
     }
@@ -307,7 +313,7 @@ function addProfile(p) {
   const last = page.rows[page.rows.length - 1];
   if (last && last.interval >= p.interval) return;  // already drawn (from the snapshot)
   // p.row: the I-units rounded as the snapshot's rows are, so that a reload draws the same map.
-  page.rows.push({ interval: p.interval, start_m: p.start_m, end_m: p.end_m, iunits: p.row });
+  page.rows.push({ interval: p.interval, start_m: p.start_m, end_m: p.end_m, iunits: packRow(p.row) });
   if (page.rows.length > 6000) page.rows.splice(0, page.rows.length - 6000);
   page.widthMm = widthOf(p) || page.widthMm;
   p._sent = p.sent_unix_ms;
@@ -373,7 +379,7 @@ function applySnapshot(s) {
   const cur = s.current;
   page.strip = cur.strip_id;
   page.tail = cur.tail;
-  page.rows = cur.rows;
+  page.rows = cur.rows.map((r) => ({ interval: r.interval, start_m: r.start_m, end_m: r.end_m, iunits: packRow(r.iunits) }));
   if (s.latest) {
     page.widthMm = widthOf(s.latest) || page.widthMm;
     showLatest(s.latest);
@@ -442,6 +448,7 @@ async function loadHistory() {
   for (const s of data.strips) {
     const tr = document.createElement('tr');
     tr.dataset.strip = s.strip_id;
+    tr.dataset.complete = String(s.complete);
     // The strip being rolled is summed up at its tail; until then the live panels show it.
     const rolling = !s.complete && s.strip_id === page.strip && !page.tail;
     const defects = rolling ? '' : s.defects.map((d) => defectWords(d.defect) + ' ' + d.profiles).join(', ');

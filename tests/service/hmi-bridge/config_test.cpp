@@ -244,3 +244,42 @@ TEST_CASE("a file that cannot be read is reported by name", "[hmi-bridge][config
   CHECK_FALSE(broken.ok);
   CHECK(mentions(broken, broken.path));
 }
+
+TEST_CASE("the web page and the archive are off by default; a token comes from its file, first line",
+          "[hmi-bridge][config]") {
+  BridgeConfig c;
+  std::vector<std::string> errors;
+  REQUIRE(load_config("", c, &errors));
+  CHECK_FALSE(c.web.enabled);
+  CHECK(c.web.bind == "127.0.0.1");
+  CHECK(c.web.port == 8080);
+  CHECK(c.web.token.empty());
+  CHECK(c.archive.path.empty());
+  const ConfigFile token("a-long-enough-token\nsecond line\n");
+  const auto l = load("web:\n  enabled: true\n  bind: 0.0.0.0\n  port: 9090\n  token_file: " + token.path() +
+                      "\narchive:\n  path: /tmp/a.db\n  retention_days: 7\n");
+  INFO(l.text());
+  REQUIRE(l.ok);
+  CHECK(l.config.web.token == "a-long-enough-token");
+  CHECK(l.config.web.port == 9090);
+  CHECK(l.config.archive.retention_days == 7.0);
+}
+
+TEST_CASE("a bad web or archive key is named with its file", "[hmi-bridge][config]") {
+  const ConfigFile short_token("short\n");
+  for (const auto& [yaml, key] : std::vector<std::pair<std::string, std::string>>{
+           {"web:\n  enabled: true\n  bind: plant\n", "web.bind"},
+           {"web:\n  port: 70000\n", "web.port"},
+           {"web:\n  token_file: /nonexistent/token\n", "web.token_file"},
+           {"web:\n  token_file: " + short_token.path() + "\n", "web.token_file"},
+           {"web:\n  token: abc\n", "web.token"},
+           {"web:\n  token: abcdefghij\n  token_file: " + short_token.path() + "\n", "web.token"},
+           {"archive:\n  retention_days: -2\n", "archive.retention_days"},
+           {"web:\n  enabld: true\n", "web.enabld"}}) {
+    const auto l = load(yaml);
+    INFO(yaml << "\n" << l.text());
+    CHECK_FALSE(l.ok);
+    CHECK(mentions(l, l.path));
+    CHECK(mentions(l, "'" + key + "'"));
+  }
+}

@@ -125,3 +125,7 @@ add_dependencies(system_playback flatsight flatsight-acquisition flatsight-extra
 flatsight_add_test(NAME system_recording_tools SOURCES recording_tools_test.cpp
   LIBS flatsight_test_support flatsight::recording flatsight::dds LABELS system TIMEOUT 300)
 add_dependencies(system_recording_tools flatsight)
+
+flatsight_add_test(NAME system_live_equals_offline SOURCES live_offline_test.cpp
+  LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 300)
+add_dependencies(system_live_equals_offline flatsight flatsight-acquisition flatsight-extraction flatsight-integration)

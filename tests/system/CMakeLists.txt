@@ -91,7 +91,8 @@ flatsight_set_warnings(mcap_sample)
 set_target_properties(mcap_sample PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 add_test(NAME system_mcap_npm_check
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_npm_check.sh $<TARGET_FILE:mcap_sample>
-          ${CMAKE_CURRENT_SOURCE_DIR}/mcap_npm_check.mjs ${CMAKE_BINARY_DIR}/tests/mcap_npm)
+          ${CMAKE_CURRENT_SOURCE_DIR}/mcap_npm_check.mjs ${CMAKE_BINARY_DIR}/tests/mcap_npm
+          $<TARGET_FILE:flatsight>)
 set_tests_properties(system_mcap_npm_check PROPERTIES TIMEOUT 400 LABELS system SKIP_RETURN_CODE 77)
 
 flatsight_add_test(NAME system_dds_security SOURCES security_test.cpp

@@ -1,9 +1,12 @@
 #!/bin/sh
 # Cross-check of McapWriter with a reader nobody here wrote: the MCAP TypeScript library from npm.
-# usage: mcap_npm_check.sh MCAP_SAMPLE CHECKER_MJS CACHE_DIR
+# usage: mcap_npm_check.sh MCAP_SAMPLE CHECKER_MJS CACHE_DIR [FLATSIGHT]
+# With FLATSIGHT (the command line), also a recording of emulated frames and speed as the recorder
+# writes them (`flatsight simulate --record`): @mcap/core's channels, schemas, counts and bytes
+# must equal `flatsight recording info --json`'s.
 # Exit 77 (skipped) when npm, node or the registry is unavailable.
 set -u
-sample=${1:?usage}; checker=${2:?usage}; cache=${3:?usage}
+sample=${1:?usage}; checker=${2:?usage}; cache=${3:?usage}; flatsight=${4:-}
 node=/usr/bin/node
 if [ ! -x "$node" ]; then echo "SKIP: Debian's nodejs ($node) is not installed"; exit 77; fi
 if ! command -v npm >/dev/null 2>&1; then echo "SKIP: npm is not installed"; exit 77; fi
@@ -65,4 +68,31 @@ const util = require("node:util");
 const a = JSON.parse(process.argv[1]), b = JSON.parse(process.argv[2]);
 if (!util.isDeepStrictEqual(a, b) || a.message_count === 0) { console.log("FAIL: the readers disagree on the recovered file"); process.exit(1); }
 ' "$ours" "$theirs" || exit 1
+if [ -n "$flatsight" ]; then
+  scenario=$(cd "$(dirname "$0")/../.." && pwd)/deploy/scenarios/head_tail.yaml
+  rec="$cache/emulated.mcap"
+  "$flatsight" simulate --scenario "$scenario" --frames 40 --record-raw-every 8 --record "$rec" 2>/dev/null ||
+    { echo "FAIL: flatsight simulate --record"; exit 1; }
+  info=$("$flatsight" recording info --json "$rec") || { echo "FAIL: flatsight recording info: $info"; exit 1; }
+  theirs=$("$node" "$cache/mcap_npm_check.mjs" "$rec") || { echo "FAIL: @mcap/core on $rec: $theirs"; exit 1; }
+  echo "@mcap/core (emulated recording): $theirs"
+  "$node" -e '
+const util = require("node:util");
+const info = JSON.parse(process.argv[1]), b = JSON.parse(process.argv[2]);
+const a = {
+  channels: info.channels.map((c) => ({ topic: c.topic, message_encoding: c.message_encoding,
+    schema_name: c.schema, schema_encoding: c.schema_encoding, message_count: c.messages, bytes: c.bytes }))
+    .sort((x, y) => (x.topic < y.topic ? -1 : x.topic > y.topic ? 1 : 0)),
+  message_count: info.messages, read_all: info.complete, crc_validated: info.status === "ok" };
+if (!util.isDeepStrictEqual(a, b)) {
+  console.log("FAIL: flatsight recording info and @mcap/core disagree: " + JSON.stringify(a)); process.exit(1);
+}
+if (info.frames.count !== 40 || info.frames.raw !== 5 || info.frames.zlib !== 35) {
+  console.log("FAIL: recording info frames " + JSON.stringify(info.frames)); process.exit(1);
+}
+console.log("PASS: recording info and @mcap/core agree on " + a.message_count + " messages on " +
+  a.channels.length + " channels (" + info.frames.zlib + " zlib and " + info.frames.raw + " RAW frames, ratio " +
+  info.frames.compression_ratio.toFixed(3) + ")");
+' "$info" "$theirs" || exit 1
+fi
 echo "PASS"

@@ -252,7 +252,8 @@ TEST_CASE("a recording started and stopped by `flatsight record` holds the publi
     const auto seen = capture.data().frames.find(seq);
     if (seen == capture.data().frames.end()) continue;  // best effort: this process may have missed it
     ++compared;
-    CHECK(seen->second == pixels);
+    INFO("frame seq " << seq);
+    CHECK((seen->second == pixels));  // bool: Catch would print both 1.3 MB vectors
   }
   CHECK(compared >= rec.frames.size() * 9 / 10);
   std::size_t speed_compared = 0;
@@ -260,7 +261,8 @@ TEST_CASE("a recording started and stopped by `flatsight record` holds the publi
     const auto seen = capture.data().speed.find(seq);
     if (seen == capture.data().speed.end()) continue;
     ++speed_compared;
-    CHECK(seen->second == bytes);
+    INFO("speed seq " << seq);
+    CHECK((seen->second == bytes));
   }
   CHECK(speed_compared >= rec.speed.size() * 9 / 10);
   recorder.signal();
@@ -399,7 +401,7 @@ TEST_CASE("after kill -9 at random moments each file reads up to its last chunk 
     const Recorded fixed = read_recording(whole);
     CHECK(fixed.status.ok());
     CHECK(fixed.messages == readable);
-    CHECK(fixed.frames == cut.frames);
+    CHECK((fixed.frames == cut.frames));
     fsys::remove(whole);
   }
   acq.signal();

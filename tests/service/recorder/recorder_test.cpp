@@ -255,7 +255,7 @@ TEST_CASE("a recording holds every frame bit-exact as a zlib stream, with the ch
   REQUIRE(back.frames.size() == 30);
   CHECK(back.speed == 30);
   for (std::size_t i = 0; i < 30; ++i) {
-    CHECK(back.frames[i].pixels() == sent[i].pixels());
+    CHECK((back.frames[i].pixels() == sent[i].pixels()));
     CHECK(back.frames[i].seq() == sent[i].seq());
     CHECK(back.frame_sequences[i] == i);
     CHECK(back.frame_encodings[i] == static_cast<std::uint8_t>(fs::idl::FrameEncoding::ZLIB));
@@ -307,7 +307,7 @@ TEST_CASE("frames the compression cannot keep up with are stored RAW, in order, 
   CHECK(encodings.size() == 2);
   for (std::size_t i = 0; i < 40; ++i) {
     CHECK(back.frames[i].seq() == i);  // submission order, whichever way each frame went
-    CHECK(back.frames[i].pixels() == sent[i].pixels());
+    CHECK((back.frames[i].pixels() == sent[i].pixels()));
   }
   fsys::remove_all(dir);
 }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <type_traits>
 
 #include <opencv2/core.hpp>
 
@@ -26,10 +27,21 @@ struct StripeExtractor::Workspace {
   std::vector<std::uint8_t> max8;
   std::vector<std::uint16_t> max16;
   std::vector<std::uint16_t> arg;
+  // Second pass: rows excluded around the first peak, the second maximum and its row; the
+  // background of the first peak; the candidate rows (NaN: none) of each column.
+  std::vector<std::uint16_t> ex_lo, ex_hi, arg2;
+  std::vector<std::uint8_t> max8b;
+  std::vector<std::uint16_t> max16b;
+  std::vector<float> bg1, raw1, cand1, cand2;
+  // Tracking the kept splines into the columns with two candidates.
+  std::vector<char> claimed;
+  std::vector<int> track_c, ext_c;
+  std::vector<float> track_r, ext_r;
+  std::vector<char> es;
   // Significant peaks of the global area, in column order.
   std::vector<int> pc;
   std::vector<float> pr;
-  std::vector<PeakSpan> spans;
+  std::vector<PeakSpan> spans, run_spans;
   SplitWorkspace split;
   std::vector<char> keep;
   std::vector<int> kept;  // indices of kept spans
@@ -112,29 +124,52 @@ Hermite bridge(const int* c, const float* r, int n, int j) {
   return {static_cast<double>(c[j]), r[j], ml, static_cast<double>(c[j + 1]), r[j + 1], mr};
 }
 
-// Row-major maximum per column over the area: reads each row once, contiguous in memory. The
-// per-pixel test "row inside this column's area and brighter than its maximum so far" is done 16
-// (8-bit) or 8 (16-bit) columns at a time with SSE2; the scalar loop does the tail.
+// Row-major maximum per column over the area of the column profile smoothed across rows,
+// s(r) = avg(avg(I(r-1), I(r+1)), I(r)) with avg(a, b) = (a + b + 1) >> 1 (about [1 2 1] / 4;
+// rows outside the image repeat the edge row): a peak as wide as the stripe keeps its height
+// while a line one or two pixels thin loses about half of it, so that of a thin stray line and
+// the stripe at equal brightness the stripe is taken. Reads each row once, contiguous in memory
+// (the neighbour rows are in cache). With an exclusion band [ex_lo[c], ex_hi[c]] (ex_lo > ex_hi:
+// none) those rows are left out: the second pass looks for another peak away from the first.
+// The per-pixel test is done 16 (8-bit) or 8 (16-bit) columns at a time with SSE2; the scalar
+// loop does the tail and gives the same results.
+template <typename T>
+inline int smooth3(T up, T mid, T down) {
+  const int a = (static_cast<int>(up) + static_cast<int>(down) + 1) >> 1;
+  return (a + static_cast<int>(mid) + 1) >> 1;
+}
+
 template <typename T, typename M>
-void area_argmax_scalar(const T* p, int c0, int c1, std::uint16_t rr, const std::uint16_t* top,
-                        const std::uint16_t* bottom, M* maxv, std::uint16_t* arg) {
+void area_argmax_scalar(const T* pu, const T* p, const T* pd, int c0, int c1, std::uint16_t rr,
+                        const std::uint16_t* top, const std::uint16_t* bottom, const std::uint16_t* ex_lo,
+                        const std::uint16_t* ex_hi, M* maxv, std::uint16_t* arg) {
   for (int c = c0; c <= c1; ++c) {
-    const M v = static_cast<M>(p[c]);
-    const bool upd = (v > maxv[c]) & (rr >= top[c]) & (rr <= bottom[c]);
+    const M v = static_cast<M>(pu != p || pd != p ? smooth3<T>(pu[c], p[c], pd[c]) : p[c]);
+    bool upd = (v > maxv[c]) & (rr >= top[c]) & (rr <= bottom[c]);
+    if (ex_lo) upd = upd & ((rr < ex_lo[c]) | (rr > ex_hi[c]));
     maxv[c] = upd ? v : maxv[c];
     arg[c] = upd ? rr : arg[c];
   }
 }
 
+template <typename T>
+inline void neighbour_rows(const cv::Mat& img, int r, const T*& pu, const T*& p, const T*& pd, bool smooth) {
+  p = img.ptr<T>(r);
+  pu = smooth && r > 0 ? img.ptr<T>(r - 1) : p;
+  pd = smooth && r + 1 < img.rows ? img.ptr<T>(r + 1) : p;
+}
+
 template <typename T, typename M>
 void area_argmax(const cv::Mat& img, int c0, int c1, int r0, int r1, const std::uint16_t* top,
-                 const std::uint16_t* bottom, M* maxv, std::uint16_t* arg) {
+                 const std::uint16_t* bottom, const std::uint16_t* ex_lo, const std::uint16_t* ex_hi, bool smooth,
+                 M* maxv, std::uint16_t* arg) {
   for (int c = c0; c <= c1; ++c) {
     maxv[c] = 0;
     arg[c] = top[c];
   }
   for (int r = r0; r <= r1; ++r) {
-    const T* p = img.ptr<T>(r);
+    const T *pu, *p, *pd;
+    neighbour_rows<T>(img, r, pu, p, pd, smooth);
     const auto rr = static_cast<std::uint16_t>(r);
     int c = c0;
 #if defined(__SSE2__)
@@ -143,14 +178,22 @@ void area_argmax(const cv::Mat& img, int c0, int c1, int r0, int r1, const std::
     auto outside = [&](int k) {
       const __m128i t = _mm_loadu_si128(reinterpret_cast<const __m128i*>(top + k));
       const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(bottom + k));
-      return _mm_or_si128(_mm_cmpgt_epi16(t, vr), _mm_cmpgt_epi16(vr, b));
+      __m128i o = _mm_or_si128(_mm_cmpgt_epi16(t, vr), _mm_cmpgt_epi16(vr, b));
+      if (ex_lo) {
+        const __m128i el = _mm_loadu_si128(reinterpret_cast<const __m128i*>(ex_lo + k));
+        const __m128i eh = _mm_loadu_si128(reinterpret_cast<const __m128i*>(ex_hi + k));
+        const __m128i out_ex = _mm_or_si128(_mm_cmpgt_epi16(el, vr), _mm_cmpgt_epi16(vr, eh));
+        o = _mm_or_si128(o, _mm_xor_si128(out_ex, ones));
+      }
+      return o;
     };
     auto blend = [](__m128i mask, __m128i a, __m128i b) {  // mask ? a : b
       return _mm_or_si128(_mm_and_si128(mask, a), _mm_andnot_si128(mask, b));
     };
+    auto load = [](const T* q) { return _mm_loadu_si128(reinterpret_cast<const __m128i*>(q)); };
     if constexpr (sizeof(T) == 1) {
       for (; c + 16 <= c1 + 1; c += 16) {
-        const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + c));
+        const __m128i v = smooth ? _mm_avg_epu8(_mm_avg_epu8(load(pu + c), load(pd + c)), load(p + c)) : load(p + c);
         const __m128i m = _mm_loadu_si128(reinterpret_cast<const __m128i*>(maxv + c));
         const __m128i out8 = _mm_packs_epi16(outside(c), outside(c + 8));
         const __m128i not_greater = _mm_cmpeq_epi8(_mm_max_epu8(v, m), m);
@@ -163,7 +206,7 @@ void area_argmax(const cv::Mat& img, int c0, int c1, int r0, int r1, const std::
     } else {
       const __m128i bias = _mm_set1_epi16(static_cast<short>(0x8000));
       for (; c + 8 <= c1 + 1; c += 8) {
-        const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + c));
+        const __m128i v = smooth ? _mm_avg_epu16(_mm_avg_epu16(load(pu + c), load(pd + c)), load(p + c)) : load(p + c);
         const __m128i m = _mm_loadu_si128(reinterpret_cast<const __m128i*>(maxv + c));
         const __m128i greater = _mm_cmpgt_epi16(_mm_xor_si128(v, bias), _mm_xor_si128(m, bias));
         const __m128i upd = _mm_andnot_si128(outside(c), greater);
@@ -173,42 +216,56 @@ void area_argmax(const cv::Mat& img, int c0, int c1, int r0, int r1, const std::
       }
     }
 #endif
-    area_argmax_scalar<T, M>(p, c, c1, rr, top, bottom, maxv, arg);
+    area_argmax_scalar<T, M>(pu, p, pd, c, c1, rr, top, bottom, ex_lo, ex_hi, maxv, arg);
   }
 }
 
 #if defined(__SSE2__)
-// 8-bit frames: the maximum and its first row as one signed 16-bit key per column,
-// key = ((v ^ 0x80) << 8) | (255 - (r - band_first)), so that the largest key is the largest
+// 8-bit frames: the smoothed maximum and its first row as one signed 16-bit key per column,
+// key = ((s ^ 0x80) << 8) | (255 - (r - band_first)), so that the largest key is the largest
 // value and, among equal values, the smallest row (as area_argmax). The area is walked in blocks
 // of 16 * V columns, top to bottom, with the block's keys in registers: a row costs, per 16
-// columns, one load, an unpack and a max per 8 columns; the area test is made only on the rows
-// where part of the block is outside. Rows go in bands of 256 (the row code is one byte).
-template <int V>
+// columns, three loads (the row and its neighbours, in cache), two averages, an unpack and a max
+// per 8 columns; the area test is made only on the rows where part of the block is outside (on
+// every row with an exclusion band). Rows go in bands of 256 (the row code is one byte).
+template <int V, bool kExclude, bool kSmooth>
 void block_argmax_u8(const cv::Mat& img, int c, int r_lo, int r_hi, int all_lo, int all_hi,
-                     const std::uint16_t* top, const std::uint16_t* bottom, std::uint8_t* maxv,
-                     std::uint16_t* arg) {
+                     const std::uint16_t* top, const std::uint16_t* bottom, const std::uint16_t* ex_lo,
+                     const std::uint16_t* ex_hi, std::uint8_t* maxv, std::uint16_t* arg) {
   const __m128i flip = _mm_set1_epi8(static_cast<char>(0x80));
+  const __m128i ones = _mm_set1_epi8(-1);
   const std::size_t step = img.step[0];
+  const int last_row = img.rows - 1;
   for (int band = r_lo; band <= r_hi; band += 256) {
     const int band_end = std::min(r_hi, band + 255);
     __m128i acc[2 * V];
     for (auto& a : acc) a = _mm_set1_epi16(std::numeric_limits<std::int16_t>::min());
     const std::uint8_t* p = img.ptr<std::uint8_t>(band) + c;
     for (int r = band; r <= band_end; ++r, p += step) {
+      const std::uint8_t* pu = kSmooth && r > 0 ? p - step : p;
+      const std::uint8_t* pd = kSmooth && r < last_row ? p + step : p;
       const __m128i code = _mm_set1_epi8(static_cast<char>(255 - (r - band)));
-      const bool partial = r < all_lo || r > all_hi;  // part of the block outside the area
+      const bool partial = kExclude || r < all_lo || r > all_hi;  // part of the block masked
       const __m128i vr = _mm_set1_epi16(static_cast<short>(r));
       for (int k = 0; k < V; ++k) {
-        __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 16 * k));
+        auto load = [&](const std::uint8_t* q) { return _mm_loadu_si128(reinterpret_cast<const __m128i*>(q + 16 * k)); };
+        __m128i v = load(p);
+        if constexpr (kSmooth) v = _mm_avg_epu8(_mm_avg_epu8(load(pu), load(pd)), v);
         if (partial) {
           auto outside = [&](int j) {
             const __m128i t = _mm_loadu_si128(reinterpret_cast<const __m128i*>(top + j));
             const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(bottom + j));
-            return _mm_or_si128(_mm_cmpgt_epi16(t, vr), _mm_cmpgt_epi16(vr, b));
+            __m128i o = _mm_or_si128(_mm_cmpgt_epi16(t, vr), _mm_cmpgt_epi16(vr, b));
+            if constexpr (kExclude) {
+              const __m128i el = _mm_loadu_si128(reinterpret_cast<const __m128i*>(ex_lo + j));
+              const __m128i eh = _mm_loadu_si128(reinterpret_cast<const __m128i*>(ex_hi + j));
+              const __m128i out_ex = _mm_or_si128(_mm_cmpgt_epi16(el, vr), _mm_cmpgt_epi16(vr, eh));
+              o = _mm_or_si128(o, _mm_xor_si128(out_ex, ones));
+            }
+            return o;
           };
           const int j = c + 16 * k;
-          v = _mm_andnot_si128(_mm_packs_epi16(outside(j), outside(j + 8)), v);  // outside: 0
+          v = _mm_andnot_si128(_mm_packs_epi16(outside(j), outside(j + 8)), v);  // masked: 0
         }
         v = _mm_xor_si128(v, flip);
         acc[2 * k] = _mm_max_epi16(acc[2 * k], _mm_unpacklo_epi8(code, v));
@@ -222,7 +279,7 @@ void block_argmax_u8(const cv::Mat& img, int c, int r_lo, int r_hi, int all_lo, 
       const auto kk = static_cast<std::uint16_t>(keys[i]);
       const auto v = static_cast<std::uint8_t>((kk >> 8) ^ 0x80);
       const int row = band + 255 - (kk & 0xff);
-      // An outside pixel enters as value 0, which never beats the initial maximum 0.
+      // A masked pixel enters as value 0, which never beats the initial maximum 0.
       if (v > maxv[col] && row >= top[col] && row <= bottom[col]) {
         maxv[col] = v;
         arg[col] = static_cast<std::uint16_t>(row);
@@ -231,8 +288,9 @@ void block_argmax_u8(const cv::Mat& img, int c, int r_lo, int r_hi, int all_lo, 
   }
 }
 
-void area_argmax_u8(const cv::Mat& img, int c0, int c1, const std::uint16_t* top,
-                    const std::uint16_t* bottom, std::uint8_t* maxv, std::uint16_t* arg) {
+void area_argmax_u8(const cv::Mat& img, int c0, int c1, const std::uint16_t* top, const std::uint16_t* bottom,
+                    const std::uint16_t* ex_lo, const std::uint16_t* ex_hi, bool smooth, std::uint8_t* maxv,
+                    std::uint16_t* arg) {
   for (int c = c0; c <= c1; ++c) {
     maxv[c] = 0;
     arg[c] = top[c];
@@ -252,19 +310,28 @@ void area_argmax_u8(const cv::Mat& img, int c0, int c1, const std::uint16_t* top
   };
   int c = c0;
   int all_lo, all_hi, any_lo, any_hi;
-  for (; c + 64 <= c1 + 1; c += 64) {
-    bounds(c, 64, all_lo, all_hi, any_lo, any_hi);
-    if (any_lo <= any_hi) block_argmax_u8<4>(img, c, any_lo, any_hi, all_lo, all_hi, top, bottom, maxv, arg);
-  }
-  for (; c + 16 <= c1 + 1; c += 16) {
-    bounds(c, 16, all_lo, all_hi, any_lo, any_hi);
-    if (any_lo <= any_hi) block_argmax_u8<1>(img, c, any_lo, any_hi, all_lo, all_hi, top, bottom, maxv, arg);
-  }
+  auto block = [&](auto v_tag, int n) {
+    constexpr int V = decltype(v_tag)::value;
+    bounds(c, n, all_lo, all_hi, any_lo, any_hi);
+    if (any_lo > any_hi) return;
+    if (ex_lo) {
+      block_argmax_u8<V, true, true>(img, c, any_lo, any_hi, all_lo, all_hi, top, bottom, ex_lo, ex_hi, maxv, arg);
+    } else if (smooth) {
+      block_argmax_u8<V, false, true>(img, c, any_lo, any_hi, all_lo, all_hi, top, bottom, ex_lo, ex_hi, maxv, arg);
+    } else {
+      block_argmax_u8<V, false, false>(img, c, any_lo, any_hi, all_lo, all_hi, top, bottom, ex_lo, ex_hi, maxv, arg);
+    }
+  };
+  for (; c + 64 <= c1 + 1; c += 64) block(std::integral_constant<int, 4>{}, 64);
+  for (; c + 16 <= c1 + 1; c += 16) block(std::integral_constant<int, 1>{}, 16);
   if (c <= c1) {
     bounds(c, c1 - c + 1, all_lo, all_hi, any_lo, any_hi);
-    for (int r = any_lo; r <= any_hi; ++r)
-      area_argmax_scalar<std::uint8_t, std::uint8_t>(img.ptr<std::uint8_t>(r), c, c1, static_cast<std::uint16_t>(r),
-                                                     top, bottom, maxv, arg);
+    for (int r = any_lo; r <= any_hi; ++r) {
+      const std::uint8_t *pu, *p, *pd;
+      neighbour_rows<std::uint8_t>(img, r, pu, p, pd, smooth);
+      area_argmax_scalar<std::uint8_t, std::uint8_t>(pu, p, pd, c, c1, static_cast<std::uint16_t>(r), top, bottom,
+                                                     ex_lo, ex_hi, maxv, arg);
+    }
   }
 }
 #endif
@@ -319,6 +386,7 @@ class Run {
     }
     detect_global(c0, c1, r0, r1);
     link();
+    track();
     fill_gaps();
     finish_status();
   }
@@ -485,44 +553,225 @@ class Run {
   }
 
   // ---- Peak detection in the global area ---------------------------------------------------
+  // Two passes over the area. The first takes each column's maximum of the row-smoothed profile
+  // (a wide stripe before a thin line of equal brightness) and evaluates it; the second takes the
+  // maximum away from the first peak (rows within peak_half_window_px + 1 + half a saturated top
+  // left out) and evaluates it where it stands out of the first peak's background by the
+  // contrast threshold. A column where a second peak competes (significant itself, or at least
+  // half as bright as the first) is ambiguous: its candidates are kept for the tracking stage
+  // but do not start a spline. Only columns with one candidate feed the linking.
+  [[nodiscard]] bool two_candidates() const { return p_.roll_path.has_value(); }
+  [[nodiscard]] double pixel(int r, int c) const { return static_cast<double>(img_.template ptr<T>(r)[c]); }
+
+  template <typename M>
+  void argmax_pass(int c0, int c1, int r0, int r1, bool exclude, M* maxv, std::uint16_t* arg) {
+    const std::uint16_t* el = exclude ? ws_.ex_lo.data() : nullptr;
+    const std::uint16_t* eh = exclude ? ws_.ex_hi.data() : nullptr;
+#if defined(__SSE2__)
+    if constexpr (sizeof(T) == 1) {
+      area_argmax_u8(img_, c0, c1, ws_.top.data(), ws_.bottom.data(), el, eh, two_candidates(), maxv, arg);
+      return;
+    }
+#endif
+    area_argmax<T, M>(img_, c0, c1, r0, r1, ws_.top.data(), ws_.bottom.data(), el, eh, two_candidates(), maxv, arg);
+  }
+
   void detect_global(int c0, int c1, int r0, int r1) {
     auto& d = res_.diagnostics;
-    ws_.arg.resize(static_cast<std::size_t>(w_));
+    const auto W = static_cast<std::size_t>(w_);
+    constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+    ws_.arg.resize(W);
+    ws_.arg2.resize(W);
+    ws_.bg1.assign(W, 0.0F);
+    ws_.raw1.assign(W, 0.0F);
+    ws_.cand1.assign(W, kNaN);
+    ws_.cand2.assign(W, kNaN);
+    ws_.ex_lo.assign(W, kEmptyTop);
+    ws_.ex_hi.assign(W, 0);
     ws_.pc.clear();
     ws_.pr.clear();
-    auto evaluate = [&](int c, double peak) {
+    using M = std::conditional_t<sizeof(T) == 1, std::uint8_t, std::uint16_t>;
+    std::vector<M>& mx = [&]() -> std::vector<M>& {
+      if constexpr (sizeof(T) == 1) return ws_.max8;
+      else return ws_.max16;
+    }();
+    std::vector<M>& mx2 = [&]() -> std::vector<M>& {
+      if constexpr (sizeof(T) == 1) return ws_.max8b;
+      else return ws_.max16b;
+    }();
+    mx.resize(W);
+    mx2.resize(W);
+    argmax_pass<M>(c0, c1, r0, r1, false, mx.data(), ws_.arg.data());
+    const int w = p_.peak_half_window_px;
+    for (int c = c0; c <= c1; ++c) {
+      if (ws_.top[c] > ws_.bottom[c]) continue;
       ++d.columns_searched;
-      const Peak pk = detail::evaluate_peak<T>(img_, c, ws_.arg[c], peak, cfg_, d.pixels_read);
-      if (pk.significant) {
-        ws_.pc.push_back(c);
-        ws_.pr.push_back(pk.row);
+      const int a = ws_.arg[c];
+      const double raw = pixel(a, c);
+      const Peak pk = detail::evaluate_peak<T>(img_, c, a, raw, cfg_, d.pixels_read);
+      ws_.raw1[c] = static_cast<float>(raw);
+      ws_.bg1[c] = static_cast<float>(raw - pk.contrast);
+      const int centre = pk.significant ? static_cast<int>(std::lround(pk.row)) : a + pk.half_plateau;
+      const int half = w + 1 + pk.half_plateau;
+      if (pk.significant) ws_.cand1[c] = pk.row;
+      ws_.ex_lo[c] = static_cast<std::uint16_t>(std::max<int>(ws_.top[c], centre - half));
+      ws_.ex_hi[c] = static_cast<std::uint16_t>(std::min<int>(ws_.bottom[c], centre + half));
+    }
+    // Without a roll path (a photo of any scene, the whole image searched) every column is
+    // textured background somewhere: one candidate per column, as the reference method.
+    const bool two = two_candidates();
+    if (two) argmax_pass<M>(c0, c1, r0, r1, true, mx2.data(), ws_.arg2.data());
+    for (int c = c0; c <= c1; ++c) {
+      if (ws_.top[c] > ws_.bottom[c]) continue;
+      bool competitor = false;
+      if (!two) {
+        if (std::isfinite(ws_.cand1[c])) {
+          ws_.pc.push_back(c);
+          ws_.pr.push_back(ws_.cand1[c]);
+        }
+        continue;
       }
-    };
-    if constexpr (sizeof(T) == 1) {
-      ws_.max8.resize(static_cast<std::size_t>(w_));
-#if defined(__SSE2__)
-      area_argmax_u8(img_, c0, c1, ws_.top.data(), ws_.bottom.data(), ws_.max8.data(), ws_.arg.data());
-#else
-      area_argmax<T, std::uint8_t>(img_, c0, c1, r0, r1, ws_.top.data(), ws_.bottom.data(),
-                                   ws_.max8.data(), ws_.arg.data());
-#endif
-      for (int c = c0; c <= c1; ++c)
-        if (ws_.top[c] <= ws_.bottom[c]) evaluate(c, ws_.max8[c]);
-    } else {
-      ws_.max16.resize(static_cast<std::size_t>(w_));
-      area_argmax<T, std::uint16_t>(img_, c0, c1, r0, r1, ws_.top.data(), ws_.bottom.data(),
-                                    ws_.max16.data(), ws_.arg.data());
-      for (int c = c0; c <= c1; ++c)
-        if (ws_.top[c] <= ws_.bottom[c]) evaluate(c, ws_.max16[c]);
+      const int a2 = ws_.arg2[c];
+      const bool any = mx2[c] > 0 && a2 >= ws_.top[c] && a2 <= ws_.bottom[c] && (a2 < ws_.ex_lo[c] || a2 > ws_.ex_hi[c]);
+      if (any) {
+        const double raw2 = pixel(a2, c);
+        // The flank of the first peak, cut by the exclusion band, is not a second peak.
+        const bool flank = (a2 == ws_.ex_lo[c] - 1 && pixel(a2 + 1, c) >= raw2) ||
+                           (a2 == ws_.ex_hi[c] + 1 && pixel(a2 - 1, c) >= raw2);
+        if (!flank && raw2 - ws_.bg1[c] >= cfg_.min_contrast) {
+          const Peak p2 = detail::evaluate_peak<T>(img_, c, a2, raw2, cfg_, d.pixels_read);
+          if (p2.significant) ws_.cand2[c] = p2.row;
+          competitor = p2.significant || raw2 >= 0.5 * ws_.raw1[c];
+        }
+      }
+      if (competitor) ++d.columns_ambiguous;
+      if (std::isfinite(ws_.cand1[c]) && !competitor) {
+        ws_.pc.push_back(c);
+        ws_.pr.push_back(ws_.cand1[c]);
+      }
     }
     d.columns_found += static_cast<int>(ws_.pc.size());
+  }
+
+  // ---- Tracking: kept splines continued into ambiguous columns -------------------------------
+  // From each end of each kept spline, column by column away from it: the straight line through
+  // its last points (up to 24 within 40 columns) predicts the row; the one candidate within
+  // link_epsilon_px of it is taken. Where both candidates are that close, or none is for more
+  // than 3 columns in a row, or another spline's column is reached, the tracking stops: a column
+  // the method cannot tell is left to the gap stage (bridged if both sides agree) or invalid.
+  void track_from(int c_end, int dir, int c_lo, int c_hi) {
+    constexpr int kMaxMiss = 3;
+    const double tol = p_.link_epsilon_px;
+    int miss = 0;
+    for (int c = c_end + dir; c >= c_lo && c <= c_hi && !ws_.claimed[c]; c += dir) {
+      const int n = static_cast<int>(ws_.track_c.size());
+      int i0 = n - 1;
+      while (i0 > 0 && n - i0 < kSlopePoints && std::abs(ws_.track_c[n - 1] - ws_.track_c[i0 - 1]) <= kSlopeColumns) --i0;
+      const double m = ls_slope(ws_.track_c.data(), ws_.track_r.data(), i0, n - 1);
+      const double pred = ws_.track_r[n - 1] + m * (c - ws_.track_c[n - 1]);
+      const float a = ws_.cand1[c], b = ws_.cand2[c];
+      const bool na = std::isfinite(a) && std::abs(a - pred) <= tol;
+      const bool nb = std::isfinite(b) && std::abs(b - pred) <= tol;
+      if (na && nb) break;
+      if (!na && !nb) {
+        if (++miss > kMaxMiss) break;
+        continue;
+      }
+      miss = 0;
+      const float r = na ? a : b;
+      ws_.claimed[c] = 1;
+      ws_.track_c.push_back(c);
+      ws_.track_r.push_back(r);
+      ws_.ext_c.push_back(c);
+      ws_.ext_r[c] = r;
+    }
+  }
+
+  void track() {
+    const int n = static_cast<int>(ws_.mc.size());
+    if (n == 0 || !two_candidates()) return;
+    int c_lo = w_, c_hi = -1;
+    for (int c = 0; c < w_; ++c) {
+      if (ws_.top[c] > ws_.bottom[c]) continue;
+      c_lo = std::min(c_lo, c);
+      c_hi = std::max(c_hi, c);
+    }
+    constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+    ws_.claimed.assign(static_cast<std::size_t>(w_), 0);
+    ws_.ext_r.assign(static_cast<std::size_t>(w_), kNaN);  // per column: the row, kept or tracked
+    ws_.es.assign(static_cast<std::size_t>(w_), 0);        // per column: a span starts there
+    for (int j = 0; j < n; ++j) {
+      ws_.claimed[ws_.mc[j]] = 1;
+      ws_.ext_r[ws_.mc[j]] = ws_.mr[j];
+      ws_.es[ws_.mc[j]] = ws_.span_start[j];
+    }
+    int added = 0;
+    auto run = [&](int j, int dir) {
+      // The history: up to kSlopePoints points of the same span from j away from dir.
+      ws_.track_c.clear();
+      ws_.track_r.clear();
+      int k = j;
+      for (int m = 0; m < kSlopePoints; ++m) {
+        ws_.track_c.push_back(ws_.mc[k]);
+        ws_.track_r.push_back(ws_.mr[k]);
+        if (dir > 0 ? (k == 0 || ws_.span_start[k]) : (k + 1 >= n || ws_.span_start[k + 1])) break;
+        k -= dir;
+      }
+      std::reverse(ws_.track_c.begin(), ws_.track_c.end());
+      std::reverse(ws_.track_r.begin(), ws_.track_r.end());
+      ws_.ext_c.clear();
+      track_from(ws_.mc[j], dir, c_lo, c_hi);
+      return static_cast<int>(ws_.ext_c.size());
+    };
+    for (int j = 0; j < n; ++j) {
+      // Right ends first (then the left end of the next piece stops at what they took).
+      if (j + 1 < n && ws_.mc[j + 1] == ws_.mc[j] + 1) continue;
+      added += run(j, +1);
+    }
+    for (int j = n - 1; j >= 0; --j) {
+      if (j > 0 && ws_.mc[j - 1] == ws_.mc[j] - 1) continue;
+      const int got = run(j, -1);
+      added += got;
+      if (got > 0 && ws_.span_start[j]) {
+        ws_.es[ws_.mc[j]] = 0;
+        ws_.es[ws_.ext_c.back()] = 1;  // the span now starts at its leftmost tracked column
+      }
+    }
+    res_.diagnostics.columns_tracked = added;
+    ws_.mc.clear();
+    ws_.mr.clear();
+    ws_.span_start.clear();
+    for (int c = 0; c < w_; ++c) {
+      if (!std::isfinite(ws_.ext_r[c])) continue;
+      ws_.mc.push_back(c);
+      ws_.mr.push_back(ws_.ext_r[c]);
+      ws_.span_start.push_back(ws_.es[c]);
+    }
   }
 
   // ---- Step 5: split, remove short splines and islands ---------------------------------------
   void link() {
     auto& d = res_.diagnostics;
     const int n = static_cast<int>(ws_.pc.size());
-    split_peaks(ws_.pc.data(), ws_.pr.data(), n, p_.link_epsilon_px, p_.link_knot_spacing, ws_.spans, ws_.split);
+    // Runs of peaks separated by more than kRunGap columns are split apart before the spline
+    // fit, so that a spline is kept only for min_spline_points nearly contiguous columns with one
+    // candidate each: the ambiguous columns left out between two short pieces would otherwise let
+    // one smooth spline join them (a stray line seen alone in two laser gaps) and count them as
+    // one long spline. Tracking and the gap stage join the runs that continue each other.
+    constexpr int kRunGap = 3;
+    ws_.spans.clear();
+    for (int i0 = 0; i0 < n;) {
+      int i1 = i0;
+      while (i1 + 1 < n && (!two_candidates() || ws_.pc[i1 + 1] - ws_.pc[i1] <= kRunGap)) ++i1;
+      split_peaks(ws_.pc.data() + i0, ws_.pr.data() + i0, i1 - i0 + 1, p_.link_epsilon_px, p_.link_knot_spacing,
+                  ws_.run_spans, ws_.split);
+      for (PeakSpan sp : ws_.run_spans) {
+        sp.first += i0;
+        sp.last += i0;
+        ws_.spans.push_back(sp);
+      }
+      i0 = i1 + 1;
+    }
     const int ns = static_cast<int>(ws_.spans.size());
     d.splines_found = ns;
     ws_.keep.assign(static_cast<std::size_t>(ns), 0);

@@ -65,10 +65,27 @@ inline std::int32_t hsum_epi32(__m128i v) {
 }
 #endif
 
+/// The noise of the background for the k-sigma test: the variance of the quieter side (about
+/// its own mean). A second peak (a stray line, a reflection) on one side of the stripe raises that
+/// side's variance; it says nothing about the sensor noise, which the other side still measures.
+template <typename A>
+inline double quieter_side_variance(A sq_a, A sum_a, int n_a, A sq_b, A sum_b, int n_b) {
+  auto var = [](A sq, A sum, int n) {
+    if (n <= 0) return -1.0;
+    const double m = static_cast<double>(sum) / n;
+    return std::max(0.0, static_cast<double>(sq) / n - m * m);
+  };
+  const double va = var(sq_a, sum_a, n_a), vb = var(sq_b, sum_b, n_b);
+  if (va < 0.0) return std::max(vb, 0.0);
+  if (vb < 0.0) return va;
+  return std::min(va, vb);
+}
+
 struct Peak {
   float row = 0.0F;
   float contrast = 0.0F;  // peak - background, grey levels
   bool significant = false;
+  int half_plateau = 0;   // half the length of a saturated (flat) top, rows
 };
 
 /// The centre of mass from the clipped values v[k] of rows arg - w - 3 + k (k < 2w + 7) and the
@@ -120,16 +137,17 @@ inline Peak evaluate_peak_u8(const std::uint8_t* base, std::size_t step, int arg
     for (int k = 0; k <= 2 * reach; ++k, p += step) g[k] = *p;
   }
   const __m128i z = _mm_setzero_si128();
-  __m128i sa = z, sb = z, sq = z;
+  __m128i sa = z, sb = z, sqa = z, sqb = z;
   for (int i = 0; i < 48; i += 16) {
     const __m128i v = _mm_load_si128(reinterpret_cast<const __m128i*>(g + i));
     const __m128i a = _mm_and_si128(v, _mm_load_si128(reinterpret_cast<const __m128i*>(cfg.mask_a + i)));
     const __m128i b = _mm_and_si128(v, _mm_load_si128(reinterpret_cast<const __m128i*>(cfg.mask_b + i)));
     sa = _mm_add_epi64(sa, _mm_sad_epu8(a, z));
     sb = _mm_add_epi64(sb, _mm_sad_epu8(b, z));
-    const __m128i ab = _mm_or_si128(a, b);
-    const __m128i lo = _mm_unpacklo_epi8(ab, z), hi = _mm_unpackhi_epi8(ab, z);
-    sq = _mm_add_epi32(sq, _mm_add_epi32(_mm_madd_epi16(lo, lo), _mm_madd_epi16(hi, hi)));
+    const __m128i alo = _mm_unpacklo_epi8(a, z), ahi = _mm_unpackhi_epi8(a, z);
+    const __m128i blo = _mm_unpacklo_epi8(b, z), bhi = _mm_unpackhi_epi8(b, z);
+    sqa = _mm_add_epi32(sqa, _mm_add_epi32(_mm_madd_epi16(alo, alo), _mm_madd_epi16(ahi, ahi)));
+    sqb = _mm_add_epi32(sqb, _mm_add_epi32(_mm_madd_epi16(blo, blo), _mm_madd_epi16(bhi, bhi)));
   }
   const std::int32_t sum_a = _mm_cvtsi128_si32(sa) + _mm_cvtsi128_si32(_mm_unpackhi_epi64(sa, sa));
   const std::int32_t sum_b = _mm_cvtsi128_si32(sb) + _mm_cvtsi128_si32(_mm_unpackhi_epi64(sb, sb));
@@ -141,7 +159,7 @@ inline Peak evaluate_peak_u8(const std::uint8_t* base, std::size_t step, int arg
   out.contrast = static_cast<float>(contrast);
   if (contrast < cfg.min_contrast || contrast <= 0.0) return out;
   if (cfg.k_sigma > 0.0) {
-    const double var = std::max(0.0, static_cast<double>(hsum_epi32(sq)) / n - bg * bg);
+    const double var = quieter_side_variance(hsum_epi32(sqa), sum_a, n_a, hsum_epi32(sqb), sum_b, n_b);
     if (contrast * contrast < cfg.k_sigma * cfg.k_sigma * var) return out;
   }
   if (cfg.side_fraction > 0.0) {
@@ -183,6 +201,7 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
   {
     int end = arg;
     while (end + 1 < rows && end - arg < 2 * cfg.outer && px(end + 1) >= peak_value) ++end;
+    out.half_plateau = (end - arg + 1) / 2;
     arg = (arg + end) / 2;
   }
   const int w = cfg.half_window;
@@ -205,7 +224,7 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
   // One pass down the column: background rows summed as they are copied (integer sums; 32 bits
   // hold them for 8-bit pixels).
   using Acc = std::conditional_t<sizeof(T) == 1, std::int32_t, std::int64_t>;
-  Acc sum_a = 0, sum_b = 0, sq = 0;
+  Acc sum_a = 0, sum_b = 0, sq_a = 0, sq_b = 0;
   const int a0 = std::max(0, arg - cfg.outer), a1 = arg - w - 1;
   const int b0 = arg + w + 1, b1 = std::min(rows - 1, arg + cfg.outer);
   {
@@ -217,14 +236,14 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
       const Acc v = *p;
       *q++ = static_cast<std::int32_t>(v);
       sum_a += v;
-      sq += v * v;
+      sq_a += v * v;
     }
     for (; r < b0 && r <= hi_in; ++r, p += step) *q++ = static_cast<std::int32_t>(*p);
     for (; r <= b1; ++r, p += step) {
       const Acc v = *p;
       *q++ = static_cast<std::int32_t>(v);
       sum_b += v;
-      sq += v * v;
+      sq_b += v * v;
     }
     for (; r <= hi_in; ++r, p += step) *q++ = static_cast<std::int32_t>(*p);
   }
@@ -239,7 +258,7 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
   out.contrast = static_cast<float>(contrast);
   if (contrast < cfg.min_contrast || contrast <= 0.0) return out;
   if (cfg.k_sigma > 0.0) {
-    const double var = std::max(0.0, static_cast<double>(sq) / n - bg * bg);
+    const double var = quieter_side_variance(sq_a, sum_a, n_a, sq_b, sum_b, n_b);
     if (contrast * contrast < cfg.k_sigma * cfg.k_sigma * var) return out;
   }
   if (cfg.side_fraction > 0.0) {

@@ -7,3 +7,6 @@ flatsight_add_test(NAME unit_stripe_config SOURCES config_test.cpp LIBS flatsigh
 flatsight_add_test(NAME unit_stripe_baselines SOURCES baselines_test.cpp LIBS flatsight::stripe)
 flatsight_add_test(NAME unit_stripe_realdata SOURCES realdata_test.cpp LIBS flatsight::stripe opencv_imgcodecs)
 flatsight_add_test(NAME unit_stripe_emulator_accuracy SOURCES emulator_accuracy_test.cpp LIBS flatsight::stripe flatsight::sim)
+flatsight_add_test(NAME unit_stripe_stray_light SOURCES stray_light_test.cpp
+                   LIBS flatsight::stripe flatsight::sim opencv_imgcodecs)
+target_include_directories(unit_stripe_stray_light PRIVATE ${PROJECT_SOURCE_DIR}/bench/stripe)

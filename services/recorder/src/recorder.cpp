@@ -123,7 +123,7 @@ Recorder::~Recorder() {
 bool Recorder::accepting(const std::string& topic) const {
   // While a command or strip event waits for the writer thread, samples are taken: the writer
   // decides, in order, whether they belong to the file that command opens (or are discarded).
-  if (!controls_.empty()) return options_.known_topics.count(topic) != 0;
+  if (!controls_.empty() || control_running_) return options_.known_topics.count(topic) != 0;
   const auto& topics = recording_ ? active_topics_ : options_.topics;
   if (!recording_ && options_.pre_trigger_s <= 0.0) return false;
   return std::find(topics.begin(), topics.end(), topic) != topics.end();
@@ -332,6 +332,7 @@ void Recorder::writer_loop() {
     if (!controls_.empty() && (ordered_.empty() || ordered_.front()->seq >= controls_.front().barrier)) {
       Control c = std::move(controls_.front());
       controls_.pop_front();
+      control_running_ = true;  // samples keep being taken until it has opened (or not) its file
       lock.unlock();
       switch (c.kind) {
         case Control::Kind::command: handle(c.command); break;
@@ -340,6 +341,7 @@ void Recorder::writer_loop() {
         case Control::Kind::strip_data: strip_data_[c.strip_id] = {c.a, c.b}; break;
       }
       lock.lock();
+      control_running_ = false;
       continue;
     }
     if (stop_ && ordered_.empty() && controls_.empty()) break;

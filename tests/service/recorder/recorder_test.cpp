@@ -338,6 +338,7 @@ TEST_CASE("the pre-trigger buffer puts the last N seconds before the start at th
   const std::string dir = temp_dir("pretrigger");
   auto o = options_in(dir);
   o.pre_trigger_s = 2.0;
+  o.queue_items = 4096;  // 500 samples at once: none dropped, whatever the machine's load
   std::string path;
   const std::int64_t t0 = 1'700'000'000'000'000'000;
   const std::int64_t step = 10'000'000;  // 10 ms
@@ -354,7 +355,7 @@ TEST_CASE("the pre-trigger buffer puts the last N seconds before the start at th
     auto s = run(r, start(1, "defect"));
     path = s.file;
     for (int i = 500; i < 510; ++i) r.submit(kSpeed, speed_cdr(static_cast<std::uint64_t>(i), 1.0), t0 + i * step, 0);
-    run(r, simple(2, rec::Action::stop));
+    CHECK(run(r, simple(2, rec::Action::stop)).dropped == 0);
   }
   const auto back = read_back(path);
   REQUIRE(back.status.ok());

@@ -209,6 +209,7 @@ class Recorder {
     std::uint64_t barrier = 0;
   };
   std::deque<Control> controls_;
+  bool control_running_ = false;  // the writer thread is running one (mutex_)
   std::uint64_t next_seq_ = 0;
   std::vector<std::string> active_topics_;  // being recorded (mutex_)
   bool recording_ = false;                  // mutex_

@@ -309,3 +309,18 @@ TEST_CASE("without a token the web server refuses every action", "[web]") {
   CHECK(json::parse(hub.snapshot_json())["config"]["actions"] == false);
   CHECK(server.take_actions().empty());
 }
+
+TEST_CASE("the live hub turns bytes that are not UTF-8 from another publisher into valid JSON", "[web]") {
+  br::LiveHub hub(100, 64, false);
+  br::ServiceHealthInfo h;
+  h.service = "camera\xff\xfe";
+  h.message = "bad \xc3";
+  h.state = "warning";
+  hub.set_health(h, 1'000'000'000);
+  auto p = profile("COIL\xff", 0, 1);
+  REQUIRE_NOTHROW(hub.add_profile(p, 1.0, now_ms()));
+  REQUIRE_NOTHROW(hub.publish_state(1'500'000'000, 3.0));
+  const json snap = json::parse(hub.snapshot_json());
+  REQUIRE(snap["state"]["services"].size() == 1);
+  CHECK(snap["state"]["services"][0]["state"] == "warning");
+}

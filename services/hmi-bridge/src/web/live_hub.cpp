@@ -12,6 +12,9 @@ using nlohmann::json;
 
 namespace {
 
+// Every dump replaces bytes that are not UTF-8 (a service name or message from another vendor's
+// publisher may hold any): the default would throw.
+
 /// A value or null (invalid or not finite), for per-fibre arrays.
 json value_or_null(double v, bool valid) { return valid && std::isfinite(v) ? json(v) : json(nullptr); }
 
@@ -117,7 +120,7 @@ void LiveHub::add_profile(const flatness::FlatnessProfile& p, double bridge_us, 
   // The map row as the snapshot carries it, so that the live page and a reloaded one draw the
   // same numbers.
   const std::string row = row_json(p);
-  std::string text = j.dump();
+  std::string text = j.dump(-1, ' ', false, json::error_handler_t::replace);
   text.pop_back();
   text += ",\"row\":" + row + "}";
 
@@ -156,7 +159,7 @@ void LiveHub::add_event(const StripEventInfo& e, std::int64_t unix_ms) {
     if (e.width_mm > 0.0) current_width_mm_ = e.width_mm;
   }
   strip_present_ = !e.tail;
-  push_locked("strip", j.dump());
+  push_locked("strip", j.dump(-1, ' ', false, json::error_handler_t::replace));
 }
 
 void LiveHub::set_speed(double speed_mps, bool valid, std::int64_t now_ns) {
@@ -217,7 +220,7 @@ std::string LiveHub::state_json_locked() const {
   }
   json bridge = json::object();
   for (const auto& [n, v] : bridge_counters_) bridge[n] = v;
-  return json{{"line", line}, {"services", services}, {"recorder", recorder}, {"bridge", bridge}}.dump();
+  return json{{"line", line}, {"services", services}, {"recorder", recorder}, {"bridge", bridge}}.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 void LiveHub::publish_state(std::int64_t now_ns, double silent_s) {
@@ -246,15 +249,15 @@ void LiveHub::publish_history() {
 }
 
 std::string LiveHub::current_json_locked() const {
-  std::string out = "{\"strip_id\":" + json(current_strip_).dump() + ",\"tail\":" + (current_tail_ ? "true" : "false") +
-                    ",\"width_mm\":" + json(current_width_mm_).dump() + ",\"rows_dropped\":" +
+  std::string out = "{\"strip_id\":" + json(current_strip_).dump(-1, ' ', false, json::error_handler_t::replace) + ",\"tail\":" + (current_tail_ ? "true" : "false") +
+                    ",\"width_mm\":" + json(current_width_mm_).dump(-1, ' ', false, json::error_handler_t::replace) + ",\"rows_dropped\":" +
                     std::to_string(rows_dropped_) + ",\"rows\":[";
   bool first = true;
   for (const Row& r : rows_) {
     if (!first) out += ',';
     first = false;
-    out += "{\"interval\":" + std::to_string(r.interval) + ",\"start_m\":" + json(r.start_m).dump() +
-           ",\"end_m\":" + json(r.end_m).dump() + ",\"iunits\":";
+    out += "{\"interval\":" + std::to_string(r.interval) + ",\"start_m\":" + json(r.start_m).dump(-1, ' ', false, json::error_handler_t::replace) +
+           ",\"end_m\":" + json(r.end_m).dump(-1, ' ', false, json::error_handler_t::replace) + ",\"iunits\":";
     out += r.iunits_json;
     out += '}';
   }

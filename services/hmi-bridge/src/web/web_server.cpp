@@ -188,7 +188,7 @@ void WebServer::routes() {
         return;
       }
     }
-    res.set_content(json{{"archive", archive_ != nullptr}, {"strips", list}}.dump(), "application/json");
+    res.set_content(json{{"archive", archive_ != nullptr}, {"strips", list}}.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
   });
 
   auto find = [this](const httplib::Request& req, httplib::Response& res, ArchivedStrip& strip,
@@ -222,7 +222,7 @@ void WebServer::routes() {
       rows.push_back({{"interval", p.interval}, {"start_m", p.start_m}, {"end_m", p.end_m},
                       {"defect", flatness::to_string(p.defect)}, {"iunits", iu}});
     }
-    res.set_content(json{{"strip", strip_json(strip)}, {"rows", rows}}.dump(), "application/json");
+    res.set_content(json{{"strip", strip_json(strip)}, {"rows", rows}}.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
   });
 
   s.Get(R"(/api/strips/(\d+)/profiles\.csv)", [find](const httplib::Request& req, httplib::Response& res) {
@@ -287,7 +287,7 @@ void WebServer::routes() {
     }
     ++counters_.actions;
     res.status = 202;
-    res.set_content(json{{"accepted", a.start ? "start" : "stop"}}.dump(), "application/json");
+    res.set_content(json{{"accepted", a.start ? "start" : "stop"}}.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
   });
 }
 

@@ -11,6 +11,17 @@ else()
   message(STATUS "bench/recording: libdeflate-dev and libisal-dev are needed for bench_frame_codec; skipped")
 endif()
 
+# Recording alone: frames published at rising rates into a real flatsight-recorder process.
+if(TARGET flatsight_test_support)
+  flatsight_add_bench(bench_recorder SOURCES recorder_bench.cpp
+    LIBS flatsight::dds flatsight::recording flatsight::sim opencv_core flatsight_test_support
+         CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_compile_definitions(bench_recorder PRIVATE
+    FLATSIGHT_SOURCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}"
+    FLATSIGHT_BIN_DIR_DEFAULT="${CMAKE_BINARY_DIR}/bin")
+  add_dependencies(bench_recorder flatsight-recorder)
+endif()
+
 # Playback at rate max: RecordingPlayer reading, decoding and publishing emulator frames over DDS.
 if(TARGET flatsight_test_support)
   flatsight_add_bench(bench_playback SOURCES playback_bench.cpp

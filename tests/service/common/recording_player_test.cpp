@@ -414,3 +414,73 @@ TEST_CASE("playback rates parse as a factor or max, and bad options name the opt
   CHECK_FALSE(o.validate(&error));
   CHECK(error == "playback rate: expected a factor > 0 or 'max', got '-1'");
 }
+
+TEST_CASE("the player's inflate accepts exactly the zlib streams zlib's inflate accepts, with the same bytes",
+          "[playback]") {
+  // Frames whose zlib streams are cut, lengthened, given trailing bytes or flipped at many places;
+  // each one is played if and only if recording::decode_zlib (plain zlib) accepts it, and then
+  // with zlib's bytes.
+  const std::string path = temp_path("mutations.mcap");
+  const idl::Frame base = make_test_frame(0, 1000, 200, 150);
+  std::vector<std::uint8_t> good;
+  REQUIRE(flatsight::recording::encode_zlib(base.pixels(), good));
+  std::vector<std::vector<std::uint8_t>> streams = {good};
+  for (const std::size_t cut : {std::size_t{1}, std::size_t{2}, std::size_t{4}, std::size_t{5}, good.size() / 2}) {
+    streams.emplace_back(good.begin(), good.end() - static_cast<std::ptrdiff_t>(cut));
+  }
+  for (const std::size_t extra : {std::size_t{1}, std::size_t{3}, std::size_t{64}}) {
+    auto s = good;
+    s.insert(s.end(), extra, 0x5A);
+    streams.push_back(s);
+  }
+  for (std::size_t at = 0; at < good.size(); at += good.size() / 37 + 1) {
+    auto s = good;
+    s[at] ^= 0x10;
+    streams.push_back(s);
+  }
+  {  // a stream of a taller frame: more bytes than height * step
+    idl::Frame taller = make_test_frame(0, 1000, 200, 151);
+    std::vector<std::uint8_t> s;
+    REQUIRE(flatsight::recording::encode_zlib(taller.pixels(), s));
+    streams.push_back(s);
+    idl::Frame shorter = make_test_frame(0, 1000, 200, 149);
+    REQUIRE(flatsight::recording::encode_zlib(shorter.pixels(), s));
+    streams.push_back(s);
+  }
+  std::vector<bool> accepted;
+  std::vector<std::vector<std::uint8_t>> zlib_bytes;
+  {
+    RecordingFile file;
+    REQUIRE(file.open(path));
+    for (std::size_t i = 0; i < streams.size(); ++i) {
+      idl::Frame f = base;
+      f.seq(i);
+      f.encoding(idl::FrameEncoding::ZLIB);
+      f.pixels(streams[i]);
+      std::vector<std::uint8_t> cdr;
+      REQUIRE(flatsight::dds::to_cdr<idl::FramePubSubType>(f, cdr));
+      REQUIRE(file.raw_frame_message(cdr, 1000 + i, 1000 + i));
+      std::vector<std::uint8_t> out;
+      accepted.push_back(flatsight::recording::decode_zlib(streams[i], base.pixels().size(), out));
+      zlib_bytes.push_back(out);
+    }
+    REQUIRE(file.close());
+  }
+  RecordingPlayer player;
+  REQUIRE(player.open(path, max_options()).ok());
+  Collector sink;
+  REQUIRE(player.play(sink).ok());
+  std::vector<bool> played(streams.size(), false);
+  for (const auto& item : sink.items) {
+    played[item.frame.seq()] = true;
+    CHECK(item.frame.pixels() == zlib_bytes[item.frame.seq()]);
+  }
+  for (std::size_t i = 0; i < streams.size(); ++i) {
+    INFO("stream " << i);
+    CHECK(played[i] == accepted[i]);
+  }
+  std::size_t refused = 0;
+  for (const bool a : accepted) refused += a ? 0 : 1;
+  CHECK(refused > 10);
+  CHECK(player.progress().frames_undecodable == refused);
+}

@@ -7,7 +7,8 @@
 /// What is played, and what changes (docs/recording.md, "Playback"):
 /// - every field of every sample as recorded (seq, stamp_ns, rate_hz, exposure_us, speed_mps,
 ///   valid ...), so that the chain computes what it computed live; except
-/// - frames stored ZLIB are inflated (zlib) and delivered RAW: the pixels are the camera's bytes;
+/// - frames stored ZLIB are inflated (ISA-L's inflate of the zlib stream, adler32 checked, accepting exactly
+///   what zlib's inflate accepts) and delivered RAW: the pixels are the camera's bytes;
 ///   a frame that does not decode (damaged stream, wrong size) is counted and skipped, never
 ///   delivered broken;
 /// - `source` is set to PlaybackOptions::source ("recording"), as docs/topics.md says;

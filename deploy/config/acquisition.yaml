@@ -6,7 +6,7 @@ emulator:                     # used by camera.source and speed.source "emulator
   seed: 1
 
 camera:
-  source: emulator            # emulator | aravis | video
+  source: emulator            # emulator | aravis | video | recording
   frames_per_m: 20            # profiles per metre of strip; 0: fixed rate_hz
   rate_hz: 40                 # fixed rate, and the rate until the first valid speed
   min_rate_hz: 5              # the camera's range (narrowed further by what the device accepts)
@@ -26,9 +26,15 @@ camera:
     device: "0"               # device number, file path or URL
     loop: true                # a file starts again at its end
     bits_per_pixel: 8         # significant bits of 16-bit sources
+  recording:                  # camera.source "recording": a recording played as the camera
+    file: ""                  # the recording (MCAP), e.g. /var/lib/flatsight/recordings/coil.mcap
+    rate: 1                   # a factor on the recorded timing, or max (as fast as the chain takes them)
+    loop: false               # start again at the end
+    flow_window: 2            # rate max: frames without their strip profile before the next waits; 0: none
+    credit_timeout_s: 2.0     # rate max: the longest wait for a frame's strip profile
 
 speed:
-  source: emulator            # emulator | modbus | none
+  source: emulator            # emulator | modbus | none | recording
   poll_hz: 50
   modbus:
     host: 127.0.0.1
@@ -42,6 +48,8 @@ speed:
     offset: 0.0
     timeout_ms: 200
     max_speed_mps: 10.0       # larger |speed| is implausible: valid = false
+  recording:
+    file: ""                  # speed.source "recording"; empty: camera.recording.file
 
 health:
   period_ms: 1000

@@ -31,6 +31,13 @@ add_dependencies(system_hmi_bridge flatsight-hmi-bridge)
 flatsight_add_test(NAME system_recorder SOURCES recorder_test.cpp
   LIBS flatsight_test_support flatsight::dds flatsight::recording LABELS system TIMEOUT 300)
 add_dependencies(system_recorder flatsight flatsight-acquisition flatsight-recorder)
+# The modes (per-strip, pre-trigger) and the faults (kill -9, a full disk) as tests of their own,
+# each well under a minute.
+foreach(part modes faults)
+  add_test(NAME system_recorder_${part} COMMAND system_recorder "[${part}]")
+  set_tests_properties(system_recorder_${part} PROPERTIES TIMEOUT 300 LABELS system
+    ENVIRONMENT "FLATSIGHT_BIN_DIR=${CMAKE_BINARY_DIR}/bin;FLATSIGHT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endforeach()
 
 # Intrinsic calibration on OpenCV's own sample views (Debian opencv-doc, read at test time) and on
 # the real chessboard views, against plain OpenCV on the same views.
@@ -126,6 +133,11 @@ add_dependencies(system_playback flatsight flatsight-acquisition flatsight-extra
 flatsight_add_test(NAME system_recording_tools SOURCES recording_tools_test.cpp
   LIBS flatsight_test_support flatsight::recording flatsight::dds LABELS system TIMEOUT 300)
 add_dependencies(system_recording_tools flatsight)
+
+# The Debian package made, installed with apt-get, run from its installed paths and purged.
+add_test(NAME system_deb_package
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/deb_package_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(system_deb_package PROPERTIES TIMEOUT 900 LABELS system SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 
 flatsight_add_test(NAME system_live_equals_offline SOURCES live_offline_test.cpp
   LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 300)

@@ -55,10 +55,19 @@ std::string scenario(const char* name) {
 
 // One recording per test process, shared by the test cases: 300 frames of the clean scenario
 // (a 14 m strip: 7 intervals), every 10th frame stored RAW.
+// (The directory, some 200 MB with the damaged copies, is removed when the test program exits.)
+struct TempDir {
+  fs::path path;
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
 const fs::path& recording() {
-  static const fs::path dir = flatsight::testing::temp_dir("recording_tools");
+  static const TempDir dir{flatsight::testing::temp_dir("recording_tools")};
   static const fs::path file = [] {
-    const fs::path f = dir / "clean.mcap";
+    const fs::path f = dir.path / "clean.mcap";
     const Run r = flatsight_cli({"simulate", "--scenario", scenario("clean.yaml"), "--frames", "300",
                                  "--record-raw-every", "10", "--record", f.string()});
     INFO(r.err);

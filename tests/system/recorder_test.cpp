@@ -278,7 +278,7 @@ TEST_CASE("`flatsight record` says which topic no recorder listens on", "[system
   CHECK(out.find("no recorder listens on flatsight/recorder/command") != std::string::npos);
 }
 
-TEST_CASE("per-strip mode writes one file per strip named by its id, from head to tail", "[system][recorder]") {
+TEST_CASE("per-strip mode writes one file per strip named by its id, from head to tail", "[system][recorder][.modes]") {
   const std::string dir = fs::testing::temp_dir("recorder_strip");
   const std::string recordings = dir + "/recordings";
   auto p = participant();
@@ -323,7 +323,7 @@ TEST_CASE("per-strip mode writes one file per strip named by its id, from head t
   fsys::remove_all(dir);
 }
 
-TEST_CASE("with a pre-trigger buffer the file begins N seconds before the start command", "[system][recorder]") {
+TEST_CASE("with a pre-trigger buffer the file begins N seconds before the start command", "[system][recorder][.modes]") {
   const std::string dir = fs::testing::temp_dir("recorder_pretrigger");
   const std::string recordings = dir + "/recordings";
   auto p = participant();
@@ -367,7 +367,7 @@ TEST_CASE("with a pre-trigger buffer the file begins N seconds before the start 
 }
 
 TEST_CASE("after kill -9 at random moments each file reads up to its last chunk and recover() makes it whole",
-          "[system][recorder]") {
+          "[system][recorder][.faults]") {
   const std::string dir = fs::testing::temp_dir("recorder_kill");
   const std::string recordings = dir + "/recordings";
   Process acq = start_acquisition(dir, 50);
@@ -410,7 +410,7 @@ TEST_CASE("after kill -9 at random moments each file reads up to its last chunk 
 }
 
 TEST_CASE("a disk filling up stops the recording cleanly with the error in the status, the file readable",
-          "[system][recorder]") {
+          "[system][recorder][.faults]") {
   const std::string dir = fs::testing::temp_dir("recorder_full");
   const std::string recordings = dir + "/small";
   fsys::create_directories(recordings);

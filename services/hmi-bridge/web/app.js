@@ -283,24 +283,31 @@ function showLatest(p) {
   $('p-quality').textContent = fixed(p.quality * 100, 0);
   $('p-coverage').textContent = fixed(p.coverage * 100, 0);
   $('p-flags').textContent = p.quality_words.length ? p.quality_words.join(', ') : 'good';
+  // The zone and fibre cells are made once and their texts updated in place: a new DOM per
+  // profile is garbage the renderer keeps over a shift.
   const zones = $('zones');
-  zones.replaceChildren();
-  p.zone_iunits.forEach((v, z) => {
-    const d = document.createElement('div');
-    d.dataset.zone = String(z);
-    const label = document.createElement('span');
-    label.textContent = 'zone ' + (z + 1);
-    d.append(label, document.createTextNode(fixed(v, 1)));
-    zones.append(d);
-  });
+  if (zones.children.length !== p.zone_iunits.length) {
+    zones.replaceChildren();
+    p.zone_iunits.forEach((v, z) => {
+      const d = document.createElement('div');
+      d.dataset.zone = String(z);
+      const label = document.createElement('span');
+      label.textContent = 'zone ' + (z + 1);
+      d.append(label, document.createTextNode(''));
+      zones.append(d);
+    });
+  }
+  p.zone_iunits.forEach((v, z) => { zones.children[z].lastChild.nodeValue = fixed(v, 1); });
   const fibres = $('fibres');
-  fibres.replaceChildren();
-  p.iunits.forEach((v, j) => {
-    const d = document.createElement('div');
-    d.dataset.fibre = String(j);
-    d.textContent = j + ': ' + (v === null ? 'invalid' : v.toFixed(2));
-    fibres.append(d);
-  });
+  if (fibres.children.length !== p.iunits.length) {
+    fibres.replaceChildren();
+    p.iunits.forEach((v, j) => {
+      const d = document.createElement('div');
+      d.dataset.fibre = String(j);
+      fibres.append(d);
+    });
+  }
+  p.iunits.forEach((v, j) => { fibres.children[j].textContent = j + ': ' + (v === null ? 'invalid' : v.toFixed(2)); });
   drawProfile(p);
 }
 

@@ -1,14 +1,14 @@
 # Encoders of zlib streams for recorded frames (zlib, libdeflate, ISA-L's igzip), side by side.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBDEFLATE IMPORTED_TARGET libdeflate)
-pkg_check_modules(ISAL IMPORTED_TARGET libisal)
-if(LIBDEFLATE_FOUND AND ISAL_FOUND)
+if(LIBDEFLATE_FOUND)
+  # ISA-L through the recorder's own encoder (libs/recording), the others directly.
   flatsight_add_bench(bench_frame_codec SOURCES frame_codec_bench.cpp
-    LIBS flatsight::sim opencv_core ZLIB::ZLIB PkgConfig::LIBDEFLATE PkgConfig::ISAL)
+    LIBS flatsight::sim flatsight::recording opencv_core ZLIB::ZLIB PkgConfig::LIBDEFLATE)
   target_compile_definitions(bench_frame_codec PRIVATE
     FLATSIGHT_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/deploy/scenarios")
 else()
-  message(STATUS "bench/recording: libdeflate-dev and libisal-dev are needed for bench_frame_codec; skipped")
+  message(STATUS "bench/recording: libdeflate-dev is needed for bench_frame_codec; skipped")
 endif()
 
 # Recording alone: frames published at rising rates into a real flatsight-recorder process.

@@ -9,7 +9,6 @@
 //   FLATSIGHT_CODEC_FRAMES=N   frames per scenario (default 8)
 #include <benchmark/benchmark.h>
 
-#include <isa-l/igzip_lib.h>
 #include <libdeflate.h>
 #include <zlib.h>
 
@@ -24,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "flatsight/recording/frame_codec.hpp"
 #include "flatsight/sim/emulator.hpp"
 #include "flatsight/sim/scenario.hpp"
 
@@ -93,30 +93,10 @@ Encoder libdeflate_encoder(int level) {
   };
 }
 
+/// ISA-L's igzip, as the recorder uses it (flatsight/recording/frame_codec.hpp).
 Encoder isal_encoder(int level) {
   return [level](const Bytes& in, Bytes& out) {
-    thread_local std::vector<unsigned char> level_buffer;
-    static const std::size_t sizes[] = {ISAL_DEF_LVL0_DEFAULT, ISAL_DEF_LVL1_DEFAULT, ISAL_DEF_LVL2_DEFAULT,
-                                        ISAL_DEF_LVL3_DEFAULT};
-    level_buffer.resize(sizes[level]);
-    isal_zstream z;
-    isal_deflate_stateless_init(&z);
-    z.level = static_cast<std::uint32_t>(level);
-    z.level_buf = level_buffer.data();
-    z.level_buf_size = static_cast<std::uint32_t>(level_buffer.size());
-    z.gzip_flag = IGZIP_ZLIB;
-    z.end_of_stream = 1;
-    z.flush = NO_FLUSH;
-    out.resize(in.size() + in.size() / 8 + 1024);
-    z.next_in = const_cast<unsigned char*>(in.data());
-    z.avail_in = static_cast<std::uint32_t>(in.size());
-    z.next_out = out.data();
-    z.avail_out = static_cast<std::uint32_t>(out.size());
-    if (isal_deflate_stateless(&z) != COMP_OK) {
-      out.clear();
-      return;
-    }
-    out.resize(z.total_out);
+    if (!fs::recording::encode_zlib(in, out, level)) out.clear();
   };
 }
 

@@ -59,6 +59,12 @@ FrameDefect decode_frame(const idl::Frame& frame, int expected_width, int expect
       frame.bits_per_pixel() > 8 * bytes_per_pixel) {
     return FrameDefect::kBadFormat;
   }
+  // A row step beyond what a frame may hold is refused before anything is sized by it: a zlib
+  // frame from a faulty (or hostile) publisher declaring a 3 GB step must not make the service
+  // allocate step x height bytes.
+  if (step > idl::FRAME_MAX_BYTES || step * frame.height() > idl::FRAME_MAX_BYTES) {
+    return FrameDefect::kBadFormat;
+  }
   const std::size_t needed = step * frame.height();
   const std::uint8_t* data = nullptr;
   switch (frame.encoding()) {

@@ -65,3 +65,20 @@ TEST_CASE("a 12-bit frame counts 4095 as saturated and 4094 as not", "[extractio
   for (std::size_t i = 0; i < f.pixels().size(); i += 2) f.pixels()[i] = 0xFE;  // 4094 little endian
   CHECK(fx::decode_frame(f, 1290, 16, storage, image) == fx::FrameDefect::kNone);
 }
+
+TEST_CASE("a frame declaring a row step beyond a frame's bound is refused before any allocation", "[extraction]") {
+  // Found by tests/fuzz/frame_decoder_fuzz.cpp: a zlib frame of 256 x 8 with a step of 2.85e9
+  // made decode_frame size its buffer to 22.8 GB.
+  for (const auto encoding : {idl::FrameEncoding::ZLIB, idl::FrameEncoding::RAW}) {
+    idl::Frame f = frame_with_white_rows(8, 8, 0);
+    f.encoding(encoding);
+    f.step(0xaa000010u);
+    std::vector<std::uint8_t> storage;
+    cv::Mat image;
+    CHECK(fx::decode_frame(f, 1290, 8, storage, image) == fx::FrameDefect::kBadFormat);
+    CHECK(storage.size() < 1000000);
+    // The largest frame the IDL allows still passes the bound (then fails on its pixel count).
+    f.step(static_cast<std::uint32_t>(idl::FRAME_MAX_BYTES / 8));
+    CHECK(fx::decode_frame(f, 1290, 8, storage, image) == fx::FrameDefect::kTruncated);
+  }
+}

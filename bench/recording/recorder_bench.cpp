@@ -40,6 +40,7 @@ struct Options {
   double seconds = 4.0;
   int frames = 16;
   int workers = 2;
+  int dds_frames = 16;
   int domain = -1;
   std::string out;
   std::string work_dir;
@@ -114,6 +115,9 @@ int main(int argc, char** argv) {
   app.add_option("--seconds", o.seconds, "seconds per rate")->check(CLI::Range(0.5, 600.0))->capture_default_str();
   app.add_option("--frames", o.frames, "distinct frames rendered (published in turn)")->capture_default_str();
   app.add_option("--workers", o.workers, "the recorder's compression.workers")->capture_default_str();
+  app.add_option("--dds-frames", o.dds_frames, "the recorder's queue.dds_frames (its DDS reader's frame queue)")
+      ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
   app.add_option("--domain", o.domain, "DDS domain (default: 150 + pid % 50)");
   app.add_option("--out", o.out, "write the JSON report here (default: stdout)");
   app.add_option("--work-dir", o.work_dir, "where the recordings go (default: a new /tmp dir); removed per rate");
@@ -126,7 +130,7 @@ int main(int argc, char** argv) {
   const std::string recordings = o.work_dir + "/recordings";
   const std::string config = o.work_dir + "/recorder.yaml";
   std::ofstream(config) << "recordings_dir: " << recordings << "\nmin_free_mb: 0\ncompression:\n  workers: " << o.workers
-                        << "\n";
+                        << "\nqueue:\n  dds_frames: " << o.dds_frames << "\n";
   const std::map<std::string, std::string> env = {{"FLATSIGHT_DOMAIN", std::to_string(o.domain)},
                                                   {"FLATSIGHT_DDS_PROFILES", o.profiles}};
   fs::testing::Process recorder({o.recorder, "--config", config}, env);
@@ -241,6 +245,7 @@ int main(int argc, char** argv) {
                        {"frame", {{"width", frames.front().width()}, {"height", frames.front().height()}, {"bits", 8}}},
                        {"distinct_frames", frames.size()},
                        {"workers", o.workers},
+                       {"dds_frames", o.dds_frames},
                        {"cores", std::thread::hardware_concurrency()},
                        {"runs", runs}};
   recorder.signal();

@@ -13,8 +13,6 @@ target_include_directories(flatsight_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/incl
 target_link_libraries(flatsight_dds
   PUBLIC flatsight::idl flatsight::common flatsight::recording fastrtps fastcdr nlohmann_json::nlohmann_json
          Threads::Threads)
-# ISA-L (libs/recording's frame encoder) also inflates recorded frames in RecordingPlayer.
-target_link_libraries(flatsight_dds PRIVATE PkgConfig::ISAL)
 flatsight_set_warnings(flatsight_dds)
 
 # The IDL texts, embedded for the recordings' schemas (flatsight/dds/topic_types.hpp).

@@ -2,7 +2,7 @@ add_library(flatsight_extraction_shell STATIC src/mapping.cpp src/settings.cpp)
 target_include_directories(flatsight_extraction_shell PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(flatsight_extraction_shell
   PUBLIC flatsight::pipeline flatsight::idl opencv_core
-  PRIVATE flatsight::common ZLIB::ZLIB)
+  PRIVATE flatsight::common flatsight::recording)
 flatsight_set_warnings(flatsight_extraction_shell)
 
 add_executable(flatsight-extraction src/main.cpp)

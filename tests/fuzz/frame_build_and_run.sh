@@ -38,8 +38,8 @@ done
   -I"$repo/libs/flatness/include" -I"$repo/libs/common/include" -I"$repo/libs/recording/include" \
   -I"$idl" -I"$idl/flatsight/idl" -I/usr/include/opencv4 -I/usr/include/eigen3 \
   "$repo/tests/fuzz/frame_decoder_fuzz.cpp" "$repo/services/extraction/src/mapping.cpp" \
-  "$repo/services/recorder/src/frame_cdr.cpp" $objects \
-  -lfastrtps -lfastcdr -lopencv_core -lz -pthread -o "$out/frame_decoder_fuzz"
+  "$repo/services/recorder/src/frame_cdr.cpp" "$repo/libs/recording/src/frame_codec.cpp" $objects \
+  -lfastrtps -lfastcdr -lopencv_core -lisal -pthread -o "$out/frame_decoder_fuzz"
 
 if [ -z "$(ls -A "$corpus")" ]; then
   /usr/bin/python3 - "$corpus" <<'PY'

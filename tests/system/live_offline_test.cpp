@@ -17,23 +17,16 @@
 #include "chain_setup.hpp"
 #include "flatsight/dds/endpoints.hpp"
 #include "flatsight/dds/topics.hpp"
+#include "health_counters.hpp"
 #include "process.hpp"
 
 namespace fs = flatsight;
 namespace idl = flatsight::idl;
 using fs::testing::Process;
+using fs::testing::read_health;
 using Clock = std::chrono::steady_clock;
 
 namespace {
-
-void read_health(fs::dds::Reader<idl::HealthPubSubType>& health, std::map<std::string, std::int64_t>& latest) {
-  while (auto h = health.pop_for(std::chrono::milliseconds(0))) {
-    for (std::size_t i = 0; i < h->sample.counter_names().size(); ++i) {
-      latest[h->sample.service().to_string() + "/" + h->sample.counter_names()[i].to_string()] =
-          static_cast<std::int64_t>(h->sample.counter_values()[i]);
-    }
-  }
-}
 
 std::string read_file(const std::string& p) {
   std::ifstream in(p, std::ios::binary);

@@ -1,10 +1,10 @@
 #include "flatsight/recording/frame_codec.hpp"
 
 #include <isa-l/igzip_lib.h>
-#include <zlib.h>
 
 #include <array>
 #include <limits>
+#include <memory>
 
 namespace flatsight::recording {
 
@@ -45,37 +45,40 @@ bool decode_zlib(std::span<const std::uint8_t> encoded, std::size_t expected_siz
     if (error != nullptr) *error = why;
     return false;
   };
-  if (encoded.size() > std::numeric_limits<uInt>::max() ||
-      expected_size >= std::numeric_limits<uInt>::max()) {
+  if (encoded.size() > 0xFFFFFFF0u || expected_size >= 0xFFFFFFF0u) {
     return fail("zlib stream or frame too large");
   }
-  z_stream z{};
-  if (inflateInit(&z) != Z_OK) return fail("zlib inflateInit failed");
-  z.next_in = const_cast<Bytef*>(encoded.data());
-  z.avail_in = static_cast<uInt>(encoded.size());
+  // ISA-L's inflate: the same streams as zlib's (RFC 1950, adler32 checked), in about half the
+  // time (docs/recording.md, "Speed at rate max"). Its state is large: one per thread.
+  thread_local std::unique_ptr<inflate_state> state = std::make_unique<inflate_state>();
+  inflate_state& z = *state;
+  isal_inflate_init(&z);
+  z.crc_flag = ISAL_ZLIB;
+  z.next_in = const_cast<std::uint8_t*>(encoded.data());
+  z.avail_in = static_cast<std::uint32_t>(encoded.size());
   // One byte more than expected: a stream that gives more is then told apart from one that fits.
   // (It also gives inflate somewhere to write when an empty frame is expected.)
   out.resize(expected_size + 1);
   z.next_out = out.data();
-  z.avail_out = static_cast<uInt>(out.size());
-  const int rc = inflate(&z, Z_FINISH);
+  z.avail_out = static_cast<std::uint32_t>(out.size());
+  const int rc = isal_inflate(&z);
   const std::size_t produced = z.total_out;
-  const bool trailing = z.avail_in != 0;
-  const char* msg = z.msg;
-  inflateEnd(&z);
+  const bool finished = z.block_state == ISAL_BLOCK_FINISH;
+  // Input bytes not used: those never read, and whole bytes ISA-L read ahead into its bit buffer.
+  const std::uint64_t left =
+      z.avail_in + (z.read_in_length > 0 ? static_cast<std::uint32_t>(z.read_in_length) / 8u : 0u);
   out.resize(expected_size);
-  if (rc == Z_STREAM_END && produced == expected_size && !trailing) return true;
-  if (rc == Z_STREAM_END && trailing) return fail("bytes after the end of the zlib stream");
-  if (rc == Z_STREAM_END && produced < expected_size) {
-    return fail("zlib stream gives " + std::to_string(produced) + " bytes, expected " +
-                std::to_string(expected_size));
-  }
+  if (rc == ISAL_DECOMP_OK && finished && produced == expected_size && left == 0) return true;
+  if (rc == ISAL_INCORRECT_CHECKSUM) return fail("zlib stream damaged: adler32 check failed");
+  if (rc < 0) return fail("zlib stream damaged (inflate error " + std::to_string(rc) + ")");
   if (produced > expected_size) {
     return fail("zlib stream gives more than the expected " + std::to_string(expected_size) +
                 " bytes");
   }
-  if (rc == Z_BUF_ERROR) return fail("zlib stream ends early (truncated)");
-  return fail(std::string("zlib stream damaged: ") + (msg != nullptr ? msg : "inflate error"));
+  if (!finished) return fail("zlib stream ends early (truncated)");
+  if (left != 0) return fail("bytes after the end of the zlib stream");
+  return fail("zlib stream gives " + std::to_string(produced) + " bytes, expected " +
+              std::to_string(expected_size));
 }
 
 }  // namespace flatsight::recording

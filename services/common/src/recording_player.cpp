@@ -7,14 +7,13 @@
 #include <exception>
 #include <thread>
 
-#include <isa-l/igzip_lib.h>
-
 #include <flatsight/idl/FramePubSubTypes.h>
 #include <flatsight/idl/SpeedSamplePubSubTypes.h>
 
 #include "flatsight/dds/cdr.hpp"
 #include "flatsight/dds/topic_types.hpp"
 #include "flatsight/dds/topics.hpp"
+#include "flatsight/recording/frame_codec.hpp"
 
 namespace flatsight::dds {
 
@@ -30,48 +29,6 @@ namespace {
 struct StopPlaying {};
 
 constexpr auto kMaxBehind = std::chrono::milliseconds(500);
-
-// Inflates the zlib stream `in` (RFC 1950, adler32 checked) that must give exactly `expected`
-// bytes, with ISA-L's inflate: the streams recording::decode_zlib accepts, with the same checks
-// (damaged, ends early, gives more or fewer bytes, bytes after its end), in less time than
-// zlib's inflate (docs/recording.md, "Speed at rate max"). False with *why otherwise.
-bool inflate_frame(std::span<const std::uint8_t> in, std::size_t expected, std::vector<std::uint8_t>& out,
-                   std::string* why) {
-  if (in.size() > 0xFFFFFFF0u || expected >= 0xFFFFFFF0u) {
-    *why = "zlib stream or frame too large";
-    return false;
-  }
-  thread_local std::unique_ptr<inflate_state> state = std::make_unique<inflate_state>();
-  inflate_state& z = *state;
-  isal_inflate_init(&z);
-  z.crc_flag = ISAL_ZLIB;
-  z.next_in = const_cast<std::uint8_t*>(in.data());
-  z.avail_in = static_cast<std::uint32_t>(in.size());
-  // One byte more than expected: a stream that gives more is told apart from one that fits.
-  out.resize(expected + 1);
-  z.next_out = out.data();
-  z.avail_out = static_cast<std::uint32_t>(out.size());
-  const int rc = isal_inflate(&z);
-  const std::size_t produced = z.total_out;
-  const bool finished = z.block_state == ISAL_BLOCK_FINISH;
-  const std::uint64_t left = z.avail_in + (z.read_in_length > 0 ? static_cast<std::uint32_t>(z.read_in_length) / 8u : 0u);
-  out.resize(expected);
-  if (rc == ISAL_DECOMP_OK && finished && produced == expected && left == 0) return true;
-  if (rc == ISAL_INCORRECT_CHECKSUM) {
-    *why = "zlib stream damaged: adler32 check failed";
-  } else if (rc < 0) {
-    *why = "zlib stream damaged (inflate error " + std::to_string(rc) + ")";
-  } else if (produced > expected) {
-    *why = "zlib stream gives more than the expected " + std::to_string(expected) + " bytes";
-  } else if (!finished) {
-    *why = "zlib stream ends early (truncated)";
-  } else if (left != 0) {
-    *why = "bytes after the end of the zlib stream";
-  } else {
-    *why = "zlib stream gives " + std::to_string(produced) + " bytes, expected " + std::to_string(expected);
-  }
-  return false;
-}
 
 std::string number_text(double v) {
   std::string s = std::to_string(v);
@@ -413,7 +370,7 @@ void RecordingPlayer::decode_frame(Job& job) const {
     job.good = false;
     job.why = "height * step " + std::to_string(size) + " bytes exceeds FRAME_MAX_BYTES";
   } else if (f.encoding() == idl::FrameEncoding::ZLIB) {
-    job.good = inflate_frame(f.pixels(), static_cast<std::size_t>(size), job.pixels, &job.why);
+    job.good = recording::decode_zlib(f.pixels(), static_cast<std::size_t>(size), job.pixels, &job.why);
     if (job.good) {
       f.pixels().swap(job.pixels);
       f.encoding(idl::FrameEncoding::RAW);

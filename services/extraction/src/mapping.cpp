@@ -1,8 +1,8 @@
 #include "mapping.hpp"
 
-#include <zlib.h>
-
 #include <opencv2/core.hpp>
+
+#include "flatsight/recording/frame_codec.hpp"
 
 namespace flatsight::extraction {
 
@@ -72,15 +72,11 @@ FrameDefect decode_frame(const idl::Frame& frame, int expected_width, int expect
       if (frame.pixels().size() != needed) return FrameDefect::kTruncated;
       data = frame.pixels().data();
       break;
-    case idl::FrameEncoding::ZLIB: {
-      storage.resize(needed);
-      uLongf out_len = static_cast<uLongf>(needed);
-      const int rc = uncompress(storage.data(), &out_len, frame.pixels().data(),
-                                static_cast<uLong>(frame.pixels().size()));
-      if (rc != Z_OK || out_len != needed) return FrameDefect::kTruncated;
+    case idl::FrameEncoding::ZLIB:
+      // The recordings' decoder (libs/recording), as playback and the off-line tools use it.
+      if (!recording::decode_zlib(frame.pixels(), needed, storage)) return FrameDefect::kTruncated;
       data = storage.data();
       break;
-    }
     default:
       return FrameDefect::kUnknownEncoding;
   }

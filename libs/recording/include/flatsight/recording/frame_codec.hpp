@@ -3,7 +3,8 @@
 ///
 /// The encoder is ISA-L's igzip (level 1 by default): bench_frame_codec measured it three to seven
 /// times as fast as zlib level 1 at the same ratio (docs/recording.md). Its output is a plain zlib
-/// stream: zlib's inflate gives back the bytes bit for bit. The decoder is zlib's inflate.
+/// stream: zlib's inflate gives back the bytes bit for bit. The decoder is ISA-L's inflate, which
+/// reads the same streams as zlib's (adler32 checked) in about half the time.
 /// Thread-safe: every call uses its own (thread-local) state.
 
 #include <cstdint>

@@ -29,3 +29,14 @@ if(TARGET flatsight_test_support)
          CLI11::CLI11 nlohmann_json::nlohmann_json)
   target_compile_definitions(bench_playback PRIVATE FLATSIGHT_SOURCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}")
 endif()
+
+# SIGKILL a real flatsight-recorder at random moments of a recording; check and recover each file.
+if(TARGET flatsight_test_support)
+  flatsight_add_bench(bench_recorder_kill SOURCES recorder_kill_bench.cpp
+    LIBS flatsight::dds flatsight::recording flatsight::sim opencv_core flatsight_test_support
+         CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_compile_definitions(bench_recorder_kill PRIVATE
+    FLATSIGHT_SOURCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}"
+    FLATSIGHT_BIN_DIR_DEFAULT="${CMAKE_BINARY_DIR}/bin")
+  add_dependencies(bench_recorder_kill flatsight-recorder flatsight)
+endif()

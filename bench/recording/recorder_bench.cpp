@@ -23,8 +23,7 @@
 #include "flatsight/dds/endpoints.hpp"
 #include "flatsight/dds/frame_type.hpp"
 #include "flatsight/recording/mcap_reader.hpp"
-#include "flatsight/sim/emulator.hpp"
-#include "flatsight/sim/scenario.hpp"
+#include "bench_support.hpp"
 
 namespace fs = flatsight;
 using nlohmann::json;
@@ -45,63 +44,6 @@ struct Options {
   std::string out;
   std::string work_dir;
 };
-
-std::string read_text(const std::string& path) {
-  std::ifstream in(path);
-  std::string s((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  return s;
-}
-
-json load_average() {
-  double a = 0, b = 0, c = 0;
-  std::sscanf(read_text("/proc/loadavg").c_str(), "%lf %lf %lf", &a, &b, &c);
-  return {a, b, c};
-}
-
-/// CPU seconds (user + system) of process `pid` so far.
-double cpu_seconds(int pid) {
-  const std::string stat = read_text("/proc/" + std::to_string(pid) + "/stat");
-  const auto close = stat.rfind(')');
-  if (close == std::string::npos) return 0.0;
-  std::vector<std::string> fields;
-  std::string field;
-  for (std::size_t i = close + 2; i < stat.size(); ++i) {
-    if (stat[i] == ' ') {
-      fields.push_back(field);
-      field.clear();
-    } else {
-      field += stat[i];
-    }
-  }
-  if (fields.size() < 13) return 0.0;
-  return (std::stod(fields[11]) + std::stod(fields[12])) / static_cast<double>(sysconf(_SC_CLK_TCK));
-}
-
-std::vector<fs::idl::Frame> render(const Options& o) {
-  const auto load = fs::sim::load_scenario_file(o.scenario);
-  if (!load.ok()) {
-    std::fprintf(stderr, "bench_recorder: %s: %s\n", o.scenario.c_str(), load.errors.front().c_str());
-    std::exit(2);
-  }
-  const fs::sim::StripEmulator emulator(load.scenario, load.scenario.seed);
-  std::vector<fs::idl::Frame> frames;
-  for (double t = 0.05; static_cast<int>(frames.size()) < o.frames && t < 600.0; t += 0.37) {
-    if (!emulator.strip_present_at(t)) continue;
-    const auto e = emulator.render_at(t);
-    fs::idl::Frame f;
-    f.width(static_cast<std::uint32_t>(e.image.cols));
-    f.height(static_cast<std::uint32_t>(e.image.rows));
-    f.step(static_cast<std::uint32_t>(e.image.cols * e.image.elemSize()));
-    f.bits_per_pixel(8);
-    f.pixel_format(fs::idl::PixelFormat::MONO8);
-    f.encoding(fs::idl::FrameEncoding::RAW);
-    f.exposure_us(100.0);
-    f.source("emulator:bench");
-    f.pixels(std::vector<std::uint8_t>(e.image.data, e.image.data + e.image.total() * e.image.elemSize()));
-    frames.push_back(std::move(f));
-  }
-  return frames;
-}
 
 }  // namespace
 
@@ -126,7 +68,7 @@ int main(int argc, char** argv) {
   if (o.work_dir.empty()) o.work_dir = fs::testing::temp_dir("bench_recorder");
 
   std::fprintf(stderr, "bench_recorder: rendering %d frames of %s\n", o.frames, o.scenario.c_str());
-  auto frames = render(o);
+  auto frames = fs::bench::render_frames(o.scenario, o.frames, "bench_recorder");
   const std::string recordings = o.work_dir + "/recordings";
   const std::string config = o.work_dir + "/recorder.yaml";
   std::ofstream(config) << "recordings_dir: " << recordings << "\nmin_free_mb: 0\ncompression:\n  workers: " << o.workers
@@ -177,7 +119,7 @@ int main(int argc, char** argv) {
     std::filesystem::remove_all(recordings);
     std::filesystem::create_directories(recordings);
     const auto started = command(fs::idl::RecorderAction::START_RECORDING, "bench_" + std::to_string(static_cast<int>(rate)));
-    const double cpu_before = cpu_seconds(recorder.pid());
+    const double cpu_before = fs::bench::cpu_seconds(recorder.pid());
     const std::uint64_t dropped_before = started.dropped();
     const std::uint64_t raw_before = started.frames_raw(), zlib_before = started.frames_zlib();
     const auto period = std::chrono::duration<double>(1.0 / rate);
@@ -212,7 +154,7 @@ int main(int argc, char** argv) {
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::this_thread::sleep_for(300ms);  // the last frames reach the recorder
     const auto stopped = command(fs::idl::RecorderAction::STOP_RECORDING, "");
-    const double cpu = cpu_seconds(recorder.pid()) - cpu_before;
+    const double cpu = fs::bench::cpu_seconds(recorder.pid()) - cpu_before;
     fs::recording::McapReader reader;
     const auto opened = reader.open(stopped.file().to_string());
     std::uint64_t in_file = 0;
@@ -235,7 +177,7 @@ int main(int argc, char** argv) {
                 {"file_bytes", stopped.bytes()},
                 {"file_valid", opened.ok()},
                 {"recorder_cpu_cores", cpu / elapsed},
-                {"load_average", load_average()}};
+                {"load_average", fs::bench::load_average()}};
     std::fprintf(stderr, "bench_recorder: %s\n", run.dump().c_str());
     runs.push_back(run);
   }

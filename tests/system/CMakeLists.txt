@@ -30,10 +30,10 @@ add_dependencies(system_hmi_bridge flatsight-hmi-bridge)
 
 flatsight_add_test(NAME system_recorder SOURCES recorder_test.cpp
   LIBS flatsight_test_support flatsight::dds flatsight::recording LABELS system TIMEOUT 300)
-add_dependencies(system_recorder flatsight flatsight-acquisition flatsight-recorder)
-# The modes (per-strip, pre-trigger) and the faults (kill -9, a full disk) as tests of their own,
-# each well under a minute.
-foreach(part modes faults)
+add_dependencies(system_recorder flatsight flatsight-acquisition flatsight-recorder flatsight-hmi-bridge)
+# The modes (per-strip, pre-trigger), the PLC's coil (through flatsight-hmi-bridge, written by
+# mbpoll), `flatsight record play` and the faults (kill -9, a full disk) as tests of their own, each well under a minute.
+foreach(part modes plc play faults)
   add_test(NAME system_recorder_${part} COMMAND system_recorder "[${part}]")
   set_tests_properties(system_recorder_${part} PROPERTIES TIMEOUT 300 LABELS system
     ENVIRONMENT "FLATSIGHT_BIN_DIR=${CMAKE_BINARY_DIR}/bin;FLATSIGHT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")

@@ -1,18 +1,22 @@
 // flatsight-recorder as a real process, fed by a real flatsight-acquisition (emulator), driven by
 // `flatsight record` processes over DDS: frames and speed in the file bit-exact as published,
-// refusals, per-strip files, the pre-trigger buffer, kill -9 and a full disk.
+// refusals, per-strip files, the pre-trigger buffer, the PLC's recorder coil (flatsight-hmi-bridge
+// written by mbpoll), `flatsight record play` received bit-exact, kill -9 and a full disk.
 #include <catch2/catch.hpp>
 
 #include <sys/mount.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <random>
+#include <regex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -20,6 +24,7 @@
 #include <flatsight/idl/RecorderPubSubTypes.h>
 #include <flatsight/idl/SpeedSamplePubSubTypes.h>
 #include <flatsight/idl/StripEventPubSubTypes.h>
+#include <flatsight/idl/StripProfilePubSubTypes.h>
 
 #include "../support/process.hpp"
 #include "flatsight/common/clock.hpp"
@@ -77,6 +82,16 @@ int record(const std::vector<std::string>& args, std::string* out = nullptr, dou
   Process p(argv, env());
   const int rc = p.wait(timeout_s + 10);
   if (out != nullptr) *out = p.out() + p.err();
+  return rc;
+}
+
+/// Runs `flatsight recording ARGS`, returning its exit status; its stdout and stderr in *out.
+int recording(const std::vector<std::string>& args, std::string* out) {
+  std::vector<std::string> argv = {fs::testing::bin("flatsight"), "recording"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  Process p(argv);
+  const int rc = p.wait(120);
+  *out = p.out() + p.err();
   return rc;
 }
 
@@ -323,6 +338,117 @@ TEST_CASE("per-strip mode writes one file per strip named by its id, from head t
   fsys::remove_all(dir);
 }
 
+/// Writes coil `address` (from 0) of the Modbus TCP server on 127.0.0.1:`port` with mbpoll, as a PLC.
+int write_coil(int port, int address, int value) {
+  Process p({"/usr/bin/mbpoll", "-m", "tcp", "-a", "1", "-t", "0", "-r", std::to_string(address + 1), "-1", "-o", "2",
+             "-p", std::to_string(port), "127.0.0.1", std::to_string(value)});
+  const int rc = p.wait(15);
+  INFO("mbpoll: " << p.out() << p.err());
+  CHECK(rc == 0);
+  return rc;
+}
+
+/// Holding register `address` (from 0) read by mbpoll; nothing if it failed.
+std::optional<int> read_register(int port, int address) {
+  Process p({"/usr/bin/mbpoll", "-m", "tcp", "-a", "1", "-t", "4", "-r", std::to_string(address + 1), "-c", "1", "-1",
+             "-o", "2", "-p", std::to_string(port), "127.0.0.1"});
+  if (p.wait(15) != 0) return std::nullopt;
+  std::smatch m;
+  const std::string out = p.out();
+  if (!std::regex_search(out, m, std::regex(R"(\[\d+\]:\s+(-?\d+))"))) return std::nullopt;
+  return std::stoi(m[1]) & 0xFFFF;
+}
+
+TEST_CASE("the PLC's recorder coil, written over Modbus, starts and stops a recording that says the PLC started it",
+          "[system][recorder][.plc]") {
+  const std::string dir = fs::testing::temp_dir("recorder_plc");
+  const std::string recordings = dir + "/recordings";
+  auto p = participant();
+  fs::dds::Writer<fs::idl::SpeedSamplePubSubType> speed(*p, fs::dds::kSpeedTopic);
+  fs::dds::Reader<fs::idl::RecorderStatusPubSubType> status(*p, fs::dds::kRecorderStatusTopic, 64);
+  Process recorder = start_recorder(dir, recordings, "topics: [flatsight/speed]\n");
+  const std::string bridge_config =
+      write_file(dir + "/bridge.yaml", "server:\n  port: 0\n  write_allowlist: [127.0.0.1]\n");
+  Process bridge({fs::testing::bin("flatsight-hmi-bridge"), "--config", bridge_config}, env());
+  int port = -1;
+  const std::regex listening("Modbus server on tcp [0-9.]+:([0-9]+)");
+  for (int i = 0; i < 400 && port < 0; ++i) {
+    std::smatch m;
+    const std::string err = bridge.err();
+    if (std::regex_search(err, m, listening)) port = std::stoi(m[1]);
+    std::this_thread::sleep_for(50ms);
+  }
+  INFO("bridge: " << bridge.err());
+  REQUIRE(port > 0);
+  REQUIRE(wait_status(status, [](const fs::idl::RecorderStatus&) { return true; }, 30));
+  // The velocimeter, 50 samples a second, while the PLC records.
+  std::atomic<bool> stop{false};
+  std::thread velocimeter([&] {
+    for (std::uint64_t seq = 0; !stop; ++seq) {
+      fs::idl::SpeedSample s;
+      s.seq(seq);
+      s.stamp_ns(fs::common::monotonic_ns());
+      s.speed_mps(1.5);
+      s.valid(true);
+      s.source("recorder_test");
+      speed.write(s);
+      std::this_thread::sleep_for(20ms);
+    }
+  });
+  struct Join {
+    std::atomic<bool>& stop;
+    std::thread& t;
+    ~Join() {
+      stop = true;
+      t.join();
+    }
+  } join{stop, velocimeter};
+
+  // Commands are volatile: the PLC writes the coil once the bridge sees the recorder (its
+  // recorder_state register, holding 5, leaves 65535), and again (0, then 1) if no start came.
+  bool bridge_sees_recorder = false;
+  for (int i = 0; i < 60 && !bridge_sees_recorder; ++i) {
+    const auto v = read_register(port, 5);
+    bridge_sees_recorder = v && *v != 65535;
+    if (!bridge_sees_recorder) std::this_thread::sleep_for(500ms);
+  }
+  REQUIRE(bridge_sees_recorder);
+  std::optional<fs::idl::RecorderStatus> started;
+  for (int attempt = 0; attempt < 3 && !started; ++attempt) {
+    if (attempt > 0) write_coil(port, 0, 0);
+    write_coil(port, 0, 1);
+    started = wait_status(status, [](const fs::idl::RecorderStatus& s) {
+      return s.state() == fs::idl::RecorderState::RECORDING;
+    }, 10);
+  }
+  REQUIRE(started);
+  CHECK(started->name() == "plc");
+  std::this_thread::sleep_for(1500ms);
+  write_coil(port, 0, 0);
+  const auto stopped = wait_status(status, [](const fs::idl::RecorderStatus& s) {
+    return s.state() == fs::idl::RecorderState::IDLE && s.message().to_string().rfind("stopped: ", 0) == 0;
+  }, 20);
+  REQUIRE(stopped);
+
+  const auto files = mcap_files(recordings);
+  REQUIRE(files.size() == 1);
+  CHECK(fsys::path(files[0]).filename().string().rfind("plc_", 0) == 0);
+  const Recorded r = read_recording(files[0]);
+  REQUIRE(r.status.ok());
+  std::string metadata;
+  for (const auto& [k, v] : r.recording_metadata) metadata += k + "=" + v + " ";
+  INFO("flatsight.recording: " << metadata);
+  CHECK(r.recording_metadata.at("reason") == "plc");
+  CHECK(r.recording_metadata.at("started_by").rfind("plc 127.0.0.1", 0) == 0);
+  CHECK(r.recording_metadata.at("command_id") != "0");
+  CHECK(r.speed.size() >= 40);  // 1.5 s at 50 Hz, less the latency of the start and the stop
+  bridge.signal();
+  CHECK(bridge.wait(20) == 0);
+  recorder.signal();
+  CHECK(recorder.wait(20) == 0);
+  fsys::remove_all(dir);
+}
+
 TEST_CASE("with a pre-trigger buffer the file begins N seconds before the start command", "[system][recorder][.modes]") {
   const std::string dir = fs::testing::temp_dir("recorder_pretrigger");
   const std::string recordings = dir + "/recordings";
@@ -366,12 +492,178 @@ TEST_CASE("with a pre-trigger buffer the file begins N seconds before the start 
   fsys::remove_all(dir);
 }
 
-TEST_CASE("after kill -9 at random moments each file reads up to its last chunk and recover() makes it whole",
+/// What a playback published, as this process received it: each frame and speed sample's CDR bytes
+/// by seq; each frame is answered at once with a strip profile for it (the extraction's credit).
+class PlayedCapture {
+ public:
+  explicit PlayedCapture(fs::dds::Participant& p)
+      : frames_(p, fs::dds::kFramesTopic, 256),
+        speed_(p, fs::dds::kSpeedTopic, 4096),
+        credits_(p, fs::dds::kStripProfilesTopic),
+        thread_([this] { run(); }) {}
+  ~PlayedCapture() {
+    stop_ = true;
+    thread_.join();
+  }
+  void clear() {
+    std::lock_guard lock(mutex_);
+    frames.clear();
+    speed.clear();
+    duplicates = 0;
+    first_ns = last_ns = 0;
+  }
+  std::size_t counts(std::size_t* speed_count) {
+    std::lock_guard lock(mutex_);
+    *speed_count = speed.size();
+    return frames.size();
+  }
+  std::mutex mutex_;
+  std::map<std::uint64_t, std::vector<std::uint8_t>> frames, speed;
+  std::size_t duplicates = 0;
+  std::int64_t first_ns = 0, last_ns = 0;  // monotonic receive times of the first and last frame
+
+ private:
+  void run() {
+    while (!stop_) {
+      while (auto f = frames_.pop_for(2ms)) {
+        fs::idl::StripProfile credit;
+        credit.frame_seq(f->sample.seq());
+        credit.stamp_ns(f->sample.stamp_ns());
+        credits_.write(credit);
+        std::vector<std::uint8_t> bytes;
+        fs::dds::to_cdr<fs::dds::FrameTypeSupport>(f->sample, bytes);
+        std::lock_guard lock(mutex_);
+        if (!frames.emplace(f->sample.seq(), std::move(bytes)).second) ++duplicates;
+        if (first_ns == 0) first_ns = f->received_ns;
+        last_ns = f->received_ns;
+      }
+      while (auto s = speed_.pop_for(0ms)) {
+        std::vector<std::uint8_t> bytes;
+        fs::dds::to_cdr<fs::idl::SpeedSamplePubSubType>(s->sample, bytes);
+        std::lock_guard lock(mutex_);
+        if (!speed.emplace(s->sample.seq(), std::move(bytes)).second) ++duplicates;
+      }
+    }
+  }
+  fs::dds::Reader<fs::dds::FrameTypeSupport> frames_;
+  fs::dds::Reader<fs::idl::SpeedSamplePubSubType> speed_;
+  fs::dds::Writer<fs::idl::StripProfilePubSubType> credits_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+TEST_CASE("`flatsight record play FILE --rate max|R` publishes every frame and speed sample of the file bit-exact",
+          "[system][recorder][.play]") {
+  const std::string dir = fs::testing::temp_dir("recorder_play");
+  const std::string recordings = dir + "/recordings";
+  fsys::create_directories(recordings);
+  const std::string file = recordings + "/coil.mcap";
+  {
+    // 60 frames of the demo's strip, every 4th stored RAW (as when compression falls behind).
+    Process sim({fs::testing::bin("flatsight"), "simulate", "--scenario", source_dir() + "/deploy/scenarios/demo.yaml",
+                 "--frames", "60", "--record", file, "--record-raw-every", "4"});
+    INFO(sim.err());
+    REQUIRE(sim.wait(120) == 0);
+  }
+  // What the file holds, as it is to be played: frames RAW (inflated), source "recording".
+  std::map<std::uint64_t, std::vector<std::uint8_t>> want_frames, want_speed;
+  std::int64_t first_stamp = 0, last_stamp = 0;
+  {
+    fs::recording::McapReader reader;
+    REQUIRE(reader.open(file).ok());
+    reader.for_each_message([&](const fs::recording::McapMessageView& m) {
+      const std::string& topic = reader.channels().at(m.channel_id).topic;
+      std::vector<std::uint8_t> bytes;
+      if (topic == fs::dds::kFramesTopic) {
+        fs::idl::Frame f;
+        REQUIRE(fs::dds::from_cdr<fs::idl::FramePubSubType>(m.data, f));
+        if (f.encoding() == fs::idl::FrameEncoding::ZLIB) {
+          std::vector<std::uint8_t> raw;
+          REQUIRE(fs::recording::decode_zlib(f.pixels(), static_cast<std::size_t>(f.height()) * f.step(), raw));
+          f.pixels(std::move(raw));
+          f.encoding(fs::idl::FrameEncoding::RAW);
+        }
+        f.source("recording");
+        if (want_frames.empty()) first_stamp = f.stamp_ns();
+        last_stamp = f.stamp_ns();
+        fs::dds::to_cdr<fs::dds::FrameTypeSupport>(f, bytes);
+        want_frames[f.seq()] = std::move(bytes);
+      } else if (topic == fs::dds::kSpeedTopic) {
+        fs::idl::SpeedSample sp;
+        REQUIRE(fs::dds::from_cdr<fs::idl::SpeedSamplePubSubType>(m.data, sp));
+        sp.source("recording");
+        fs::dds::to_cdr<fs::idl::SpeedSamplePubSubType>(sp, bytes);
+        want_speed[sp.seq()] = std::move(bytes);
+      }
+    });
+  }
+  REQUIRE(want_frames.size() == 60);
+  REQUIRE(want_speed.size() >= 10);
+  const double span_s = static_cast<double>(last_stamp - first_stamp) * 1e-9;
+
+  auto p = participant();
+  PlayedCapture played(*p);
+  fs::dds::Reader<fs::idl::RecorderStatusPubSubType> status(*p, fs::dds::kRecorderStatusTopic, 64);
+  Process recorder = start_recorder(dir, recordings);
+  REQUIRE(wait_status(status, [](const fs::idl::RecorderStatus&) { return true; }, 30));
+  for (const std::string rate : {"max", "1.5"}) {
+    INFO("--rate " << rate);
+    played.clear();
+    std::string out;
+    const auto t0 = std::chrono::steady_clock::now();
+    REQUIRE(record({"play", "coil.mcap", "--rate", rate}, &out) == 0);
+    INFO(out);
+    CHECK(out.find("playing " + recordings + "/coil.mcap") != std::string::npos);
+    if (rate == "max") CHECK(out.find("flow window 2 on flatsight/strip_profiles") != std::string::npos);
+    // The playback ends: the status goes from PLAYING back to IDLE.
+    REQUIRE(wait_status(status, [](const fs::idl::RecorderStatus& s) { return s.state() == fs::idl::RecorderState::PLAYING; }, 20));
+    REQUIRE(wait_status(status, [](const fs::idl::RecorderStatus& s) { return s.state() == fs::idl::RecorderState::IDLE; }, 120));
+    const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    // The last speed samples may still be on their way (reliable).
+    std::size_t speed_count = 0;
+    for (int i = 0; i < 100 && (played.counts(&speed_count) < want_frames.size() || speed_count < want_speed.size()); ++i) {
+      std::this_thread::sleep_for(50ms);
+    }
+    std::lock_guard lock(played.mutex_);
+    CHECK(played.duplicates == 0);
+    CHECK(played.frames.size() == want_frames.size());
+    CHECK(played.speed.size() == want_speed.size());
+    std::size_t frames_equal = 0, speed_equal = 0;
+    for (const auto& [seq, bytes] : want_frames) {
+      const auto got = played.frames.find(seq);
+      if (got != played.frames.end() && got->second == bytes) ++frames_equal;
+    }
+    for (const auto& [seq, bytes] : want_speed) {
+      const auto got = played.speed.find(seq);
+      if (got != played.speed.end() && got->second == bytes) ++speed_equal;
+    }
+    CHECK(frames_equal == want_frames.size());
+    CHECK(speed_equal == want_speed.size());
+    const double frames_span_s = static_cast<double>(played.last_ns - played.first_ns) * 1e-9;
+    INFO("recorded span " << span_s << " s; frames received over " << frames_span_s << " s; command to idle " << took_s
+                          << " s");
+    if (rate == "1.5") {
+      // At 1.5 times the recorded timing: the span over 1.5 (the first frame leaves at once).
+      CHECK(frames_span_s >= 0.5 * span_s / 1.5);
+      CHECK(frames_span_s <= span_s / 1.5 + 1.0);
+    }
+  }
+  recorder.signal();
+  CHECK(recorder.wait(20) == 0);
+  fsys::remove_all(dir);
+}
+
+TEST_CASE("after kill -9 at random moments each file passes recording check up to its last chunk and recover "
+          "makes it whole",
           "[system][recorder][.faults]") {
   const std::string dir = fs::testing::temp_dir("recorder_kill");
   const std::string recordings = dir + "/recordings";
   Process acq = start_acquisition(dir, 50);
-  std::mt19937 random(static_cast<unsigned>(std::random_device{}()));
+  // The seed is printed (and FLATSIGHT_TEST_SEED repeats it); bench_recorder_kill does 50 rounds.
+  const char* seed_text = std::getenv("FLATSIGHT_TEST_SEED");
+  const unsigned seed = seed_text != nullptr ? static_cast<unsigned>(std::stoul(seed_text)) : std::random_device{}();
+  WARN("kill moments from seed " << seed << " (FLATSIGHT_TEST_SEED=" << seed << " repeats them)");
+  std::mt19937 random(seed);
   std::uniform_int_distribution<int> wait_ms(300, 2000);
   for (int round = 0; round < 3; ++round) {
     Process recorder = start_recorder(dir, recordings, "file:\n  chunk_size_kb: 256\n");
@@ -394,14 +686,22 @@ TEST_CASE("after kill -9 at random moments each file reads up to its last chunk 
     const std::uint64_t readable = reader.counts().message_count;
     const Recorded cut = read_recording(file);
     CHECK(cut.undecodable == 0);
+    // `flatsight recording check`: damaged (exit 1) only by the cut, every message before it good.
+    std::string checked;
+    CHECK(recording({"check", file}, &checked) == 1);
+    INFO(checked);
+    CHECK(checked.find(std::to_string(readable) + " messages in ") != std::string::npos);
+    CHECK(checked.find("good before the damage") != std::string::npos);
+    CHECK(checked.find("does not decode") == std::string::npos);
     const std::string whole = file + ".recovered.mcap.tmp";
-    const auto result = fs::recording::recover(file, whole);
-    REQUIRE(result.status.ok());
-    CHECK(result.messages_kept == readable);
+    REQUIRE(recording({"recover", file, whole}, &checked) == 0);
+    CHECK(checked.find("kept " + std::to_string(readable) + " messages") != std::string::npos);
+    CHECK(recording({"check", whole}, &checked) == 0);
     const Recorded fixed = read_recording(whole);
     CHECK(fixed.status.ok());
     CHECK(fixed.messages == readable);
     CHECK((fixed.frames == cut.frames));
+    CHECK((fixed.speed == cut.speed));
     fsys::remove(whole);
   }
   acq.signal();

@@ -304,7 +304,8 @@ json to_json(const idl::RecorderCommand& c) {
           {"playback_rate", number(c.playback_rate())},
           {"origin", c.origin()},
           {"name", c.name()},
-          {"topics", c.topics()}};
+          {"topics", c.topics()},
+          {"reason", c.reason() == idl::RecorderReason::REASON_PLC ? "REASON_PLC" : "REASON_COMMAND"}};
 }
 
 json to_json(const idl::RecorderStatus& s) {

@@ -265,6 +265,11 @@ int main(int argc, char** argv) {
                                                                   : fs::idl::RecorderAction::STOP_RECORDING);
           c.playback_rate(1.0);
           c.origin(origin.substr(0, 64));
+          if (c.action() == fs::idl::RecorderAction::START_RECORDING) {
+            // The file says the PLC started it (metadata reason `plc`), and is named plc_<time>.mcap.
+            c.reason(fs::idl::RecorderReason::REASON_PLC);
+            c.name("plc");
+          }
           command_out.write(c);
           ++recorder_commands;
           if (!quiet) {

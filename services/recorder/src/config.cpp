@@ -79,6 +79,10 @@ bool load_config(const std::string& path, const std::vector<std::string>& topics
       }
       r.config_files[service] = relative_to(base, file_path);
     }
+    const auto playback = config.section("playback");
+    out.playback_flow_window = static_cast<int>(playback.integer("flow_window", out.playback_flow_window, 0, 64));
+    out.playback_credit_timeout_s =
+        playback.number("credit_timeout_s", out.playback_credit_timeout_s, 0.001, 3600.0);
     out.status_period_ms = static_cast<int>(config.integer("status_period_ms", out.status_period_ms, 50, 60000));
     out.health_period_ms =
         static_cast<int>(config.section("health").integer("period_ms", out.health_period_ms, 100, 60000));

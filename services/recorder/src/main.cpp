@@ -173,17 +173,25 @@ class PublishSink : public fs::dds::PlaybackSink {
   fs::dds::Writer<fs::idl::SpeedSamplePubSubType> speed_;
 };
 
-/// One playback at a time, on a thread of its own.
+/// One playback at a time, on a thread of its own. At rate max with a flow window, the frames'
+/// strip profiles (flatsight/strip_profiles, frame_seq) are the credits, as for acquisition's
+/// recording source: as fast as the chain takes the frames, none lost on the best-effort topic.
 class Playback {
  public:
-  explicit Playback(fs::dds::Participant& p) : participant_(p) {}
+  Playback(fs::dds::Participant& p, int flow_window, double credit_timeout_s)
+      : participant_(p), flow_window_(flow_window), credit_timeout_s_(credit_timeout_s) {}
   ~Playback() { stop(); }
-  /// Opens `path` and starts playing; false with the reason in *error.
-  bool start(const std::string& path, double rate, std::string* error) {
+  /// Opens `path` and starts playing; false with the reason in *error. *how: the pacing, in words.
+  bool start(const std::string& path, double rate, std::string* error, std::string* how) {
     stop();
     fs::dds::PlaybackOptions options;
     options.max = rate <= 0.0;
     options.rate = rate > 0.0 ? rate : 1.0;
+    const bool credits = options.max && flow_window_ > 0;
+    if (credits) {
+      options.flow_window = flow_window_;
+      options.credit_timeout_s = credit_timeout_s_;
+    }
     player_ = std::make_unique<fs::dds::RecordingPlayer>();
     const auto opened = player_->open(path, options);
     if (!opened.ok()) {
@@ -192,18 +200,47 @@ class Playback {
       return false;
     }
     if (!sink_) sink_ = std::make_unique<PublishSink>(participant_);
+    if (credits && !profiles_) {
+      profiles_ = std::make_unique<fs::dds::Reader<fs::idl::StripProfilePubSubType>>(
+          participant_, fs::dds::kStripProfilesTopic, 64);
+    }
+    if (profiles_) {
+      while (profiles_->pop_for(std::chrono::milliseconds(0))) {
+      }
+    }
     file_ = path;
+    char text[128];
+    if (credits) {
+      std::snprintf(text, sizeof text, "at rate max, flow window %d on %s", flow_window_, fs::dds::kStripProfilesTopic);
+    } else if (options.max) {
+      std::snprintf(text, sizeof text, "at rate max, no flow control");
+    } else {
+      std::snprintf(text, sizeof text, "at rate %g", options.rate);
+    }
+    *how = text;
+    done_ = false;
     thread_ = std::thread([this] {
       const auto played = player_->play(*sink_);
+      done_ = true;
+      const auto p = player_->progress();
       if (!played.ok()) std::fprintf(stderr, "flatsight-recorder: playback of %s: %s\n", file_.c_str(), played.message.c_str());
-      std::fprintf(stderr, "flatsight-recorder: playback of %s ended (%llu frames)\n", file_.c_str(),
-                   static_cast<unsigned long long>(player_->progress().frames));
+      std::fprintf(stderr, "flatsight-recorder: playback of %s ended (%llu frames, %llu speed samples, %llu credit timeouts)\n",
+                   file_.c_str(), static_cast<unsigned long long>(p.frames),
+                   static_cast<unsigned long long>(p.speed_samples), static_cast<unsigned long long>(p.credit_timeouts));
     });
+    if (credits) {
+      credit_thread_ = std::thread([this] {
+        while (!done_) {
+          if (auto s = profiles_->pop_for(std::chrono::milliseconds(20))) player_->acknowledge(s->sample.frame_seq());
+        }
+      });
+    }
     return true;
   }
   void stop() {
     if (player_) player_->stop();
     if (thread_.joinable()) thread_.join();
+    if (credit_thread_.joinable()) credit_thread_.join();
   }
   bool playing() const { return player_ && player_->progress().playing; }
   std::uint64_t frames() const { return player_ ? player_->progress().frames : 0; }
@@ -211,10 +248,14 @@ class Playback {
 
  private:
   fs::dds::Participant& participant_;
+  int flow_window_;
+  double credit_timeout_s_;
   std::unique_ptr<fs::dds::RecordingPlayer> player_;
   std::unique_ptr<PublishSink> sink_;
+  std::unique_ptr<fs::dds::Reader<fs::idl::StripProfilePubSubType>> profiles_;
+  std::atomic<bool> done_{true};
   std::string file_;
-  std::thread thread_;
+  std::thread thread_, credit_thread_;
 };
 
 /// A recording to play: an existing file inside the recordings directory.
@@ -309,7 +350,7 @@ int main(int argc, char** argv) {
       }
     };
     subscribe(options.topics);
-    Playback playback(*participant);
+    Playback playback(*participant, config.playback_flow_window, config.playback_credit_timeout_s);
 
     std::uint64_t commands_received = 0, commands_dropped_seen = 0;
     auto dropped_total = [&] {
@@ -368,16 +409,18 @@ int main(int argc, char** argv) {
         command.name = in.name().to_string();
         command.topics = split_topics(in.topics().to_string());
         command.origin = in.origin().to_string();
+        command.reason = in.reason() == fs::idl::RecorderReason::REASON_PLC ? rec::Command::Reason::plc
+                                                                             : rec::Command::Reason::command;
         std::fprintf(stderr, "flatsight-recorder: command %llu %s from '%s'%s%s\n",
                      static_cast<unsigned long long>(command.id), fs::dds::to_json(in)["action"].get<std::string>().c_str(),
                      command.origin.c_str(), command.file.empty() ? "" : " file ", command.file.c_str());
         if (command.action == rec::Action::start_playback) {
-          std::string why;
+          std::string why, how;
           const std::string path = playback_path(options.recordings_dir, command.file, &why);
-          if (path.empty() || !playback.start(path, in.playback_rate(), &why)) {
+          if (path.empty() || !playback.start(path, in.playback_rate(), &why, &how)) {
             recorder.answer_external(command.id, true, why);
           } else {
-            recorder.answer_external(command.id, false, "playing " + path);
+            recorder.answer_external(command.id, false, "playing " + path + " " + how);
           }
           continue;
         }

@@ -678,7 +678,8 @@ void Recorder::handle_strip(bool head, const std::string& strip_id, double lengt
 void Recorder::handle(const Command& c) {
   switch (c.action) {
     case Action::start: {
-      const std::string error = start_recording(c.file, c.name, c.topics, "command", c.origin, c.id);
+      const std::string error = start_recording(c.file, c.name, c.topics,
+                                                c.reason == Command::Reason::plc ? "plc" : "command", c.origin, c.id);
       if (!error.empty()) {
         answer(c.id, true, error);
       } else {

@@ -13,6 +13,10 @@ struct RecorderConfig {
   RecorderOptions recorder;  ///< known_topics, software_version and host are the shell's to fill
   std::size_t dds_queue_frames = 16;   ///< the DDS reader's queue of frames (drop oldest, counted)
   std::size_t dds_queue_samples = 256;  ///< the DDS reader's queue of every other topic
+  /// START_PLAYBACK at rate max: frames delivered without their strip profile (on
+  /// flatsight/strip_profiles, the extraction's answer) before the next waits; 0: no flow control.
+  int playback_flow_window = 2;
+  double playback_credit_timeout_s = 2.0;  ///< the longest wait for such a credit
   int status_period_ms = 1000;          ///< status published at least this often
   int health_period_ms = 1000;
 };

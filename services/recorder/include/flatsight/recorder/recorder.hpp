@@ -87,6 +87,8 @@ struct Command {
   std::string name;                 ///< start: the recording's name
   std::vector<std::string> topics;  ///< start: empty: the configured ones
   std::string origin;               ///< who asked
+  /// start: why, as a kind, written into the file's metadata as its `reason`.
+  enum class Reason { command, plc } reason = Reason::command;
 };
 
 enum class State { idle, recording, failed };

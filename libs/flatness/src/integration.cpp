@@ -245,8 +245,15 @@ FrameStatus FlatnessIntegrator::add_frame(std::uint64_t seq, std::int64_t stamp_
     return FrameStatus::kRejectedStamp;
   }
   if (have_frame_ && seq > last_seq_ + 1) {
+    const std::uint64_t missing = seq - last_seq_ - 1;
     carry_.flags |= quality_flags::kFrameGap;
-    carry_.frames_missing += static_cast<std::uint32_t>(std::min<std::uint64_t>(seq - last_seq_ - 1, 0xffffffffU));
+    carry_.frames_missing += static_cast<std::uint32_t>(std::min<std::uint64_t>(missing, 0xffffffffU));
+    frames_missing_all_ += missing;
+  } else if (have_frame_ && seq <= last_seq_) {
+    // Numbered again from below with a later stamp: the source restarted. How many frames it did
+    // not take meanwhile is unknown; the time between the two frames makes the hole.
+    carry_.flags |= quality_flags::kFrameGap;
+    ++source_restarts_;
   }
   have_frame_ = true;
   last_seq_ = seq;
@@ -401,6 +408,13 @@ void FlatnessIntegrator::integrate_frame(const Pending& p, double v, bool missin
       return;
     }
     rec.hole_before = missing || prev_missing_ || ds > params_.max_gap_m || still_.speed_missing;
+    // Frames farther apart than a bridgeable gap: frames were lost (the camera or a service down)
+    // even when the numbering does not show it.
+    if (ds > params_.max_gap_m) rec.flags |= quality_flags::kFrameGap;
+    if (rec.hole_before) {
+      ++holes_all_;
+      hole_m_all_ += ds;
+    }
   }
   // Faults carried over from dropped standstill frames.
   rec.flags |= still_.flags;

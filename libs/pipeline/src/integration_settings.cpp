@@ -1,5 +1,6 @@
 #include "flatsight/pipeline/integration_settings.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 
@@ -84,7 +85,24 @@ std::string describe_tail(const StripEventData& e) {
   char line[512];
   std::snprintf(line, sizeof line, "strip %s tail out: %.1f m, %u intervals, mean |I| %.2f, max %.1f I",
                 e.strip_id.c_str(), e.length_m, e.intervals, e.mean_abs_iunits, e.max_iunits);
-  return line;
+  std::string out = line;
+  if (e.head_missed) out += " (joined under way: its head was not measured, lengths from where it joined)";
+  return out;
+}
+
+std::uint64_t highest_strip_number(const std::string& dir, const std::string& prefix) {
+  std::uint64_t highest = 0;
+  std::error_code ec;
+  if (dir.empty() || !std::filesystem::is_directory(dir, ec)) return 0;
+  const std::string head = prefix + "-";
+  for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.size() <= head.size() || name.compare(0, head.size(), head) != 0) continue;
+    const std::string digits = name.substr(head.size());
+    if (digits.size() > 18 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    highest = std::max<std::uint64_t>(highest, std::stoull(digits));
+  }
+  return highest;
 }
 
 bool StripFiles::profile(const flatness::FlatnessProfile& p, std::string* error) {
@@ -96,12 +114,14 @@ bool StripFiles::profile(const flatness::FlatnessProfile& p, std::string* error)
     std::filesystem::create_directories(d, ec);
     csv_.close();
     csv_.clear();
-    csv_.open(d / "profiles.csv");
+    const bool append = (p.quality.flags & flatness::quality_flags::kHeadMissed) != 0 &&
+                        std::filesystem::exists(d / "profiles.csv", ec);
+    csv_.open(d / "profiles.csv", append ? std::ios::app : std::ios::trunc);
     if (!csv_) {
       if (error != nullptr) *error = (d / "profiles.csv").string() + ": cannot be written";
       return false;
     }
-    flatness::write_profiles_csv_header(csv_);
+    if (!append) flatness::write_profiles_csv_header(csv_);
   }
   flatness::write_profiles_csv_rows(csv_, p);
   csv_.flush();

@@ -122,6 +122,8 @@ void StripIntegrator::begin(std::int64_t stamp_ns) noexcept {
   for (const auto& [t, v] : speed_history_) integrator_.add_speed(t, v);
   speed_history_.clear();
   active_ = true;
+  head_missed_ = !seen_absent_;
+  if (head_missed_) ++strips_joined_;
   width_sum_ = 0.0;
   width_count_ = 0;
   abs_sum_ = 0.0;
@@ -136,6 +138,7 @@ void StripIntegrator::begin(std::int64_t stamp_ns) noexcept {
   e.kind = StripEventData::Kind::kHeadIn;
   e.strip_id = strip_id_;
   e.stamp_ns = stamp_ns;
+  e.head_missed = head_missed_;
   events_.push_back(std::move(e));
 }
 
@@ -158,6 +161,7 @@ void StripIntegrator::feed(const Sampled& s) noexcept {
 void StripIntegrator::drain() noexcept {
   flatness::FlatnessProfile p;
   while (integrator_.pop_profile(p)) {
+    if (head_missed_) p.quality.flags |= flatness::quality_flags::kHeadMissed;
     ++intervals_;
     for (std::size_t j = 0; j < p.iunits.size(); ++j) {
       if (j < p.fibre_valid.size() && p.fibre_valid[j] != 0 && std::isfinite(p.iunits[j])) {
@@ -185,6 +189,7 @@ void StripIntegrator::end(std::int64_t stamp_ns) noexcept {
   e.intervals = intervals_;
   e.mean_abs_iunits = abs_count_ > 0 ? abs_sum_ / static_cast<double>(abs_count_) : 0.0;
   e.max_iunits = max_iu_;
+  e.head_missed = head_missed_;
   e.map = std::move(map_);
   map_ = flatness::FlatnessMap{};
   events_.push_back(std::move(e));
@@ -197,6 +202,7 @@ void StripIntegrator::add_profile(const StripProfileData& profile) noexcept {
   const bool present = profile.strip_present &&
                        profile.right_edge_mm - profile.left_edge_mm >= params_.layout.min_width_mm;
   absent_run_ = present ? 0 : absent_run_ + 1;
+  if (!present) seen_absent_ = true;
   if (!active_) {
     if (!present) {
       head_buffer_.clear();

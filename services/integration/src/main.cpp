@@ -67,6 +67,17 @@ int main(int argc, char** argv) {
   }
   {
     fs::pipeline::StripIntegrator integrator(settings.params);
+    // A restart (systemd's Restart=, a crash) numbers on from the strips already on disk instead
+    // of writing over strip-1's files.
+    const std::uint64_t strips_before =
+        fs::pipeline::highest_strip_number(settings.out_dir, settings.params.strip_id_prefix);
+    integrator.continue_numbering(strips_before);
+    if (strips_before > 0) {
+      std::fprintf(stderr, "flatsight-integration: %s holds %s-1 to %s-%llu: the next strip is %s-%llu\n",
+                   settings.out_dir.c_str(), settings.params.strip_id_prefix.c_str(),
+                   settings.params.strip_id_prefix.c_str(), static_cast<unsigned long long>(strips_before),
+                   settings.params.strip_id_prefix.c_str(), static_cast<unsigned long long>(strips_before + 1));
+    }
     fs::pipeline::StripFiles files(settings.out_dir);
     fs::dds::HealthPublisher health(*participant, "integration");
     fs::dds::Reader<fs::idl::StripProfilePubSubType> strip_profiles(
@@ -84,7 +95,15 @@ int main(int argc, char** argv) {
     std::atomic<std::uint64_t> published{0}, flagged{0}, events{0};
     std::atomic<std::uint64_t> speed_invalid{0}, speed_rejected{0}, frames_rejected{0}, spikes{0}, strips{0},
         head_restarts{0}, strip_ids_refused{0};
+    // Losses: frames absent from the numbering, restarts of the frame source, stretches of strip
+    // left out (holes, and their length in mm), strips joined under way.
+    std::atomic<std::uint64_t> frames_missing{0}, source_restarts{0}, holes{0}, hole_mm{0}, strips_joined{0};
     auto copy_integrator_counters = [&] {
+      frames_missing = integrator.integrator().frames_missing_total();
+      source_restarts = integrator.integrator().source_restarts();
+      holes = integrator.integrator().holes();
+      hole_mm = static_cast<std::uint64_t>(std::llround(integrator.integrator().hole_m() * 1000.0));
+      strips_joined = integrator.strips_joined();
       speed_invalid = integrator.speed_invalid();
       speed_rejected = integrator.integrator().speed_rejected();
       frames_rejected = integrator.integrator().frames_rejected();
@@ -111,6 +130,11 @@ int main(int argc, char** argv) {
       h.set_counter("strip_events", events.load());
       h.set_counter("strip_data_received", strip_data.received());
       h.set_counter("strip_ids_refused", strip_ids_refused.load());
+      h.set_counter("frames_missing", frames_missing.load());
+      h.set_counter("source_restarts", source_restarts.load());
+      h.set_counter("holes", holes.load());
+      h.set_counter("hole_mm", hole_mm.load());
+      h.set_counter("strips_joined", strips_joined.load());
     });
     health.set_state(fs::dds::ServiceState::kOk);
     std::fprintf(stderr, "flatsight-integration: running on domain %d, %d fibres, intervals of %.2f m\n",
@@ -148,7 +172,10 @@ int main(int argc, char** argv) {
           }
           std::fprintf(stderr, "%s\n", fs::pipeline::describe_tail(event).c_str());
         } else {
-          std::fprintf(stderr, "strip %s head in\n", event.strip_id.c_str());
+          std::fprintf(stderr, "strip %s head in%s\n", event.strip_id.c_str(),
+                       event.head_missed ? " (joined under way: the strip was under the laser before the first "
+                                           "frame; positions count from here, profiles flagged 128)"
+                                         : "");
         }
       }
     };

@@ -816,3 +816,90 @@ TEST_CASE("a loss of every fibre across an interval's end and the next one's sta
   CHECK(p[2].start_m == 1.0);
   CHECK(p[2].quality.usable);
 }
+
+namespace {
+// 10 m of a constant 1 m/s strip at 100 frames/s with frames 200..499 (3 s) never taken; the
+// frames after the loss numbered by `seq_after(i)`. Speed keeps coming throughout.
+struct LossRun {
+  std::vector<FlatnessProfile> profiles;
+  std::uint64_t source_restarts = 0, holes = 0, frames_missing = 0;
+  double hole_m = 0.0;
+};
+LossRun run_with_loss(const std::function<std::uint64_t(std::uint64_t)>& seq_after) {
+  IntegrationParams params;
+  params.fibre_count = 3;
+  params.interval_m = 1.0;
+  FlatnessIntegrator integ(params);
+  integ.begin_strip("S");
+  std::vector<double> h(3, 0.0);
+  std::vector<std::uint8_t> ok(3, 1);
+  LossRun r;
+  FlatnessProfile p;
+  for (std::uint64_t i = 0; i < 1000; ++i) {
+    const std::int64_t t = 1'000'000'000 + static_cast<std::int64_t>(i) * 10'000'000;
+    integ.add_speed(t, 1.0);
+    if (i >= 200 && i < 500) continue;
+    for (int j = 0; j < 3; ++j) h[static_cast<std::size_t>(j)] = 2.0 * std::sin(2.0 * kPi * (0.01 * i) + j);
+    REQUIRE(integ.add_frame(i < 200 ? i : seq_after(i), t, h, ok) == FrameStatus::kAccepted);
+    while (integ.pop_profile(p)) r.profiles.push_back(p);
+  }
+  integ.end_strip();
+  while (integ.pop_profile(p)) r.profiles.push_back(p);
+  r.source_restarts = integ.source_restarts();
+  r.holes = integ.holes();
+  r.hole_m = integ.hole_m();
+  r.frames_missing = integ.frames_missing_total();
+  return r;
+}
+
+// The loss is the stretch from the last frame before it (1.99 m) to the first after (5.00 m):
+// every profile touching it is flagged (those inside it, [2, 5], are not usable; [1, 2] lost
+// its last centimetre and is usable, flagged); the others are clean.
+void check_loss_flagged(const LossRun& r) {
+  REQUIRE(r.profiles.size() >= 9);
+  for (const auto& p : r.profiles) {
+    INFO("interval " << p.interval << " [" << p.start_m << ", " << p.end_m << "] flags " << p.quality.flags
+                     << " coverage " << p.quality.coverage);
+    if (p.quality.holes > 0) {
+      CHECK((p.quality.flags & quality_flags::kFrameGap) != 0);
+      CHECK(p.quality.holes == 1);
+      CHECK(p.end_m > 1.99 - 1e-6);
+      CHECK(p.start_m < 5.0 + 1e-6);
+    } else {
+      CHECK((p.quality.flags & quality_flags::kFrameGap) == 0);
+      CHECK(p.quality.usable);
+    }
+    if (p.start_m > 2.0 - 1e-6 && p.end_m < 5.0 + 1e-6) {
+      CHECK(p.quality.holes == 1);
+      CHECK_FALSE(p.quality.usable);
+    }
+  }
+  CHECK(r.holes == 1);
+  CHECK(r.hole_m == Approx(3.0).margin(0.011));
+}
+}  // namespace
+
+TEST_CASE("a frame source numbering from 0 again after a restart is a new session, its loss flagged",
+          "[flatness]") {
+  // The acquisition restarted: its frames carry seq 0, 1, ... again, with later stamps.
+  const LossRun r = run_with_loss([](std::uint64_t i) { return i - 500; });
+  check_loss_flagged(r);
+  CHECK(r.source_restarts == 1);
+  CHECK(r.frames_missing == 0);  // unknown from the numbering: the hole's length says it
+}
+
+TEST_CASE("frames lost without a jump in their numbering leave a hole flagged as a frame gap", "[flatness]") {
+  // The camera was unplugged: the acquisition numbers the frames it got, without a jump.
+  const LossRun r = run_with_loss([](std::uint64_t i) { return i - 300; });
+  check_loss_flagged(r);
+  CHECK(r.source_restarts == 0);
+  CHECK(r.frames_missing == 0);
+}
+
+TEST_CASE("frames lost with a jump in their numbering are counted and their hole flagged", "[flatness]") {
+  // A service between the camera and the integration was down: the numbering shows the loss.
+  const LossRun r = run_with_loss([](std::uint64_t i) { return i; });
+  check_loss_flagged(r);
+  CHECK(r.source_restarts == 0);
+  CHECK(r.frames_missing == 300);
+}

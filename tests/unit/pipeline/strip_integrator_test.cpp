@@ -2,8 +2,14 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
 #include <vector>
 
+#include "flatsight/pipeline/integration_settings.hpp"
 #include "flatsight/pipeline/strip_integrator.hpp"
 
 using namespace flatsight;
@@ -93,4 +99,111 @@ TEST_CASE("a strip whose width jumps before its first profile starts its integra
   // Once a profile is out, a width change is the tracker's business, not a new head.
   for (int k = 0; k < 5; ++k) add(-600.0, 600.0);
   CHECK(integ.head_restarts() == 1);
+}
+
+namespace {
+// Feeds frames [from, to) of a 1 m/s strip (50 fps, 2 cm apart) present from `head` on, with
+// speed; collects profiles and events.
+void feed(StripIntegrator& integ, std::uint64_t from, std::uint64_t to, std::uint64_t head,
+          std::vector<flatness::FlatnessProfile>& profiles, std::vector<StripEventData>& events) {
+  for (std::uint64_t seq = from; seq < to; ++seq) {
+    StripProfileData p = frame(seq, -750.0, 750.0);
+    integ.add_speed(p.stamp_ns, 1.0, true);
+    if (seq < head) p.strip_present = false;
+    integ.add_profile(p);
+    flatness::FlatnessProfile out;
+    while (integ.pop_profile(out)) profiles.push_back(out);
+    StripEventData e;
+    while (integ.pop_event(e)) events.push_back(e);
+  }
+}
+}  // namespace
+
+TEST_CASE("a strip already under the laser at the first frame is joined under way and flagged so",
+          "[pipeline]") {
+  StripIntegratorParams params;
+  params.integration.interval_m = 1.0;
+  std::vector<flatness::FlatnessProfile> profiles;
+  std::vector<StripEventData> events;
+  SECTION("started in the middle of a strip: head missed, every profile flagged") {
+    StripIntegrator integ(params);
+    // A restarted integration numbers on after the strips it finds on disk.
+    integ.continue_numbering(7);
+    feed(integ, 500, 800, 0, profiles, events);
+    integ.finish(frame(800, 0, 1).stamp_ns);
+    StripEventData tail;
+    while (integ.pop_event(tail)) events.push_back(tail);
+    REQUIRE(events.size() == 2);
+    CHECK(events[0].strip_id == "strip-8");
+    CHECK(events[0].head_missed);
+    CHECK(events[1].head_missed);
+    CHECK(integ.strips_joined() == 1);
+    REQUIRE(profiles.size() >= 4);
+    for (const auto& p : profiles) {
+      CHECK((p.quality.flags & flatness::quality_flags::kHeadMissed) != 0);
+      CHECK(p.quality.usable);  // the flatness itself is measured; only the position is relative
+    }
+  }
+  SECTION("the roll path first, then the head: a strip of its own, not flagged") {
+    StripIntegrator integ(params);
+    feed(integ, 0, 300, 20, profiles, events);
+    REQUIRE(events.size() == 1);
+    CHECK(events[0].strip_id == "strip-1");
+    CHECK_FALSE(events[0].head_missed);
+    CHECK(integ.strips_joined() == 0);
+    REQUIRE(profiles.size() >= 4);
+    for (const auto& p : profiles) CHECK((p.quality.flags & flatness::quality_flags::kHeadMissed) == 0);
+  }
+}
+
+TEST_CASE("a restarted integration numbers on after the strips on disk and appends to a joined strip's file",
+          "[pipeline]") {
+  char tmpl[] = "/tmp/flatsight-strip-files-XXXXXX";
+  REQUIRE(mkdtemp(tmpl) != nullptr);
+  const std::string dir = tmpl;
+  CHECK(highest_strip_number(dir, "strip") == 0);
+  CHECK(highest_strip_number(dir + "/absent", "strip") == 0);
+  for (const char* d : {"strip-2", "strip-12", "strip-x3", "strip-", "coil-40", "strip-9"}) {
+    std::filesystem::create_directories(std::filesystem::path(dir) / d);
+  }
+  CHECK(highest_strip_number(dir, "strip") == 12);
+  CHECK(highest_strip_number(dir, "coil") == 40);
+
+  flatness::FlatnessProfile p;
+  p.strip_id = "C1";
+  p.iunits.assign(3, 1.0);
+  p.steepness_pct.assign(3, 0.0);
+  p.fibre_valid.assign(3, 1);
+  p.quality.usable = true;
+  std::string error;
+  {
+    StripFiles files(dir);
+    REQUIRE(files.profile(p, &error));
+  }
+  const auto path = std::filesystem::path(dir) / "C1" / "profiles.csv";
+  auto read = [&] {
+    std::ifstream in(path);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  };
+  const std::string before = read();
+  REQUIRE(!before.empty());
+  {
+    // The same strip joined after a restart: its rows follow the earlier ones, without a header.
+    StripFiles files(dir);
+    p.quality.flags = flatness::quality_flags::kHeadMissed;
+    REQUIRE(files.profile(p, &error));
+  }
+  const std::string after = read();
+  CHECK(after.size() > before.size());
+  CHECK(after.compare(0, before.size(), before) == 0);
+  const std::string header = before.substr(0, before.find('\n') + 1);
+  CHECK(after.find(header, 1) == std::string::npos);
+  {
+    // A strip that was not joined under way starts its file again.
+    StripFiles files(dir);
+    p.quality.flags = 0;
+    REQUIRE(files.profile(p, &error));
+  }
+  CHECK(read() == before);
+  std::filesystem::remove_all(dir);
 }

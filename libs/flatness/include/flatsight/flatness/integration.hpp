@@ -40,6 +40,12 @@
 /// Frames. A frame whose stamp is not after the previous frame's is rejected (kTimeBackwards);
 /// a jump in `seq` counts the missing frames (kFrameGap); a frame at which the strip has not moved
 /// (zero speed) is dropped (counted), so that vertical motion at standstill adds no length.
+/// A `seq` at or below the previous one with a later stamp is a new session of the frame source
+/// (the acquisition restarted and numbers from 0 again): counted (`source_restarts`), flagged
+/// kFrameGap, and the numbering goes on from it. A stretch between two frames longer than
+/// `max_gap_m` (the camera or the chain stopped delivering for a while, whatever the numbering
+/// says) is a hole flagged kFrameGap too: no profile spanning a loss of frames is published
+/// without a flag.
 
 #include <cstdint>
 #include <deque>
@@ -221,6 +227,13 @@ class FlatnessIntegrator {
   /// Moves the oldest completed profile into `out`; false if there is none.
   bool pop_profile(FlatnessProfile& out) noexcept;
 
+  /// Counters since construction (every strip): frames absent from the numbering, new sessions
+  /// of the frame source, stretches left out (holes) and their length along the strip, m.
+  std::uint64_t frames_missing_total() const { return frames_missing_all_; }
+  std::uint64_t source_restarts() const { return source_restarts_; }
+  std::uint64_t holes() const { return holes_all_; }
+  double hole_m() const { return hole_m_all_; }
+
   /// Counters since `begin_strip`.
   std::uint64_t frames_accepted() const { return frames_accepted_; }
   std::uint64_t frames_rejected() const { return frames_rejected_total_; }
@@ -298,6 +311,10 @@ class FlatnessIntegrator {
   std::uint64_t frames_accepted_ = 0;
   std::uint64_t frames_rejected_total_ = 0;
   std::uint64_t speed_rejected_total_ = 0;
+  std::uint64_t frames_missing_all_ = 0;
+  std::uint64_t source_restarts_ = 0;
+  std::uint64_t holes_all_ = 0;
+  double hole_m_all_ = 0.0;
 };
 
 }  // namespace flatsight::flatness

@@ -52,6 +52,10 @@ inline constexpr std::uint32_t kFrameGap = 8;            ///< frames missing in 
 inline constexpr std::uint32_t kFibresInterpolated = 16; ///< short gaps in fibres interpolated
 inline constexpr std::uint32_t kFibresInvalid = 32;      ///< some fibres without a valid length
 inline constexpr std::uint32_t kIntervalInvalid = 64;    ///< the profile as a whole is not usable
+/// The strip's head was not measured (the integration joined the strip under way, e.g. restarted
+/// in its middle): start_m / end_m count from where it joined, not from the head. The I-units
+/// are those of the interval, as usable as its other bits say.
+inline constexpr std::uint32_t kHeadMissed = 128;
 }  // namespace quality_flags
 
 /// What went into a profile and what went wrong, counted over the frames of its interval.

@@ -4,6 +4,7 @@
 /// `flatsight integrate`, so that a replay of recorded strip profiles runs with the very
 /// parameters, and writes the very files, of the live service.
 
+#include <cstdint>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -35,8 +36,15 @@ bool apply_laser_plane(IntegrationSettings& settings, std::string* message);
 std::string describe_profile(const flatness::FlatnessProfile& p);
 std::string describe_tail(const StripEventData& e);
 
+/// The largest n of the directories "<prefix>-<n>" under `dir` (0 when there is none or `dir`
+/// cannot be read): the strips a previous run of the integration numbered itself.
+std::uint64_t highest_strip_number(const std::string& dir, const std::string& prefix);
+
 /// Each strip's files under a directory: <dir>/<strip>/profiles.csv (one row per fibre per
-/// interval, flushed with every profile) and, at the tail, <dir>/<strip>/map.png.
+/// interval, flushed with every profile) and, at the tail, <dir>/<strip>/map.png. The profiles of
+/// a strip joined under way (kHeadMissed: the integration restarted in its middle) whose
+/// profiles.csv exists are appended to it, so that a restart does not erase what was measured
+/// of the strip before it.
 class StripFiles {
  public:
   /// `dir` empty: nothing is written.

@@ -51,6 +51,7 @@ struct StripEventData {
   double length_m = 0.0;        ///< measured length so far (tail: the whole strip)
   double width_mm = 0.0;        ///< mean tracked width
   std::uint32_t intervals = 0;  ///< profiles published for the strip
+  bool head_missed = false;     ///< the strip was joined under way (see StripIntegrator::strips_joined)
   double mean_abs_iunits = 0.0; ///< over the valid fibres of every profile
   double max_iunits = 0.0;
   flatness::FlatnessMap map;    ///< the strip's map (tail only)
@@ -70,6 +71,10 @@ class StripIntegrator {
   bool set_next_strip_id(std::string id);
   /// The id set_next_strip_id() gave, until a strip takes it.
   const std::string& next_strip_id() const { return next_id_; }
+  /// Numbers the strips without an id from the PLC after `strips_before` earlier ones (the next
+  /// is "<prefix>-<strips_before + 1>"): a restarted integration does not reuse the ids, and the
+  /// directories, of the strips it measured before.
+  void continue_numbering(std::uint64_t strips_before) noexcept { strips_ = strips_before; }
   /// A speed reading; invalid readings are not integrated (counted).
   void add_speed(std::int64_t stamp_ns, double speed_mps, bool valid) noexcept;
   /// One frame's strip profile. May complete profiles and events.
@@ -90,6 +95,12 @@ class StripIntegrator {
   /// Fibre heights rejected by the despike test since construction.
   std::uint64_t spikes_rejected() const { return spikes_rejected_; }
   std::uint64_t strips() const { return strips_; }
+  /// Strips whose head was not seen: the first frames ever fed showed the strip (the integration
+  /// started, or restarted, while a strip was under the laser). Their profiles carry
+  /// flatness::quality_flags::kHeadMissed, and their positions count from the first frame.
+  std::uint64_t strips_joined() const { return strips_joined_; }
+  /// True while the strip being measured is such a strip.
+  bool head_missed() const { return active_ && head_missed_; }
   const flatness::FlatnessIntegrator& integrator() const { return integrator_; }
 
  private:
@@ -120,6 +131,9 @@ class StripIntegrator {
   std::vector<double> window_;
   std::vector<std::uint8_t> keep_;
   int absent_run_ = 0;
+  bool seen_absent_ = false;  // a frame without the strip came since construction
+  bool head_missed_ = false;  // the active strip began without a frame of roll path before it
+  std::uint64_t strips_joined_ = 0;
   std::deque<Sampled> head_buffer_;
   double head_width_ = 0.0;  // tracked width of the first frame in head_buffer_ (then: the head's)
   std::uint64_t head_restarts_ = 0;

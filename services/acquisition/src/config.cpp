@@ -25,6 +25,8 @@ ConfigLoad load_config(const common::Config& root, const std::string& base_dir) 
   const auto emulator = root.section("emulator");
   c.emulator.scenario_file = emulator.string("scenario", "");
   c.emulator.seed = static_cast<std::uint64_t>(emulator.integer("seed", 1, 0, INT64_MAX));
+  c.emulator.clock_file = emulator.string("clock_file", "");
+  if (!c.emulator.clock_file.empty()) c.emulator.clock_file = resolve(c.emulator.clock_file, base_dir);
 
   const auto camera = root.section("camera");
   auto& cam = c.camera;

@@ -1,4 +1,6 @@
 #include <chrono>
+#include <fstream>
+#include <stdexcept>
 #include <thread>
 
 #include <flatsight/idl/Frame.h>
@@ -96,6 +98,21 @@ std::shared_ptr<const EmulatorClock> make_emulator_clock(const EmulatorConfig& c
   auto clock = std::make_shared<EmulatorClock>();
   clock->emulator = std::make_shared<const sim::StripEmulator>(config.scenario, config.seed);
   clock->t0_ns = common::monotonic_ns();
+  if (!config.clock_file.empty()) {
+    // A time 0 kept by an earlier start of this boot (not in the future: the monotonic clock
+    // starts again at each boot) is taken; otherwise this start's is kept for the next.
+    std::int64_t kept = 0;
+    std::ifstream in(config.clock_file);
+    if (in >> kept && kept > 0 && kept <= clock->t0_ns) {
+      clock->t0_ns = kept;
+    } else {
+      std::ofstream out(config.clock_file, std::ios::trunc);
+      out << clock->t0_ns << "\n";
+      if (!out.flush()) {
+        throw std::runtime_error(config.clock_file + " cannot be written");
+      }
+    }
+  }
   clock->name = "emulator:" + config.scenario.name;
   if (clock->name.size() > 64) clock->name.resize(64);
   return clock;

@@ -10,6 +10,9 @@ Sources make_sources(const AcquisitionConfig& config, std::string* error) {
   if (needs_emulator) {
     try {
       s.clock = make_emulator_clock(config.emulator);
+    } catch (const std::runtime_error& e) {
+      *error = config.file + ": key 'emulator.clock_file': " + e.what();
+      return s;
     } catch (const std::exception& e) {
       *error = config.file + ": key 'emulator.scenario': " + e.what();
       return s;

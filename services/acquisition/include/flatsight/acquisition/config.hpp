@@ -20,6 +20,10 @@ struct EmulatorConfig {
   std::string scenario_file;  ///< resolved against the config file's directory
   sim::Scenario scenario;     ///< loaded from scenario_file (defaults when the file is empty)
   std::uint64_t seed = 1;
+  /// Keeps scenario time 0 (CLOCK_MONOTONIC ns) in this file across restarts, so that a restarted
+  /// acquisition continues the emulated strip where it would be by now instead of starting it
+  /// again (a real strip keeps moving while the service is down). Empty: time 0 at each start.
+  std::string clock_file;
 };
 
 /// A GenICam / GigE Vision camera through Aravis.

@@ -27,8 +27,9 @@ struct EmulatorClock {
   double time_s(std::int64_t monotonic_ns) const { return 1e-9 * static_cast<double>(monotonic_ns - t0_ns); }
 };
 
-/// Builds the emulator of `config` starting now. Throws std::invalid_argument for a scenario the
-/// emulator refuses (start-up only).
+/// Builds the emulator of `config` starting now (or at the time 0 kept in `config.clock_file`).
+/// Throws std::invalid_argument for a scenario the emulator refuses, std::runtime_error for a
+/// clock file that cannot be written (start-up only).
 std::shared_ptr<const EmulatorClock> make_emulator_clock(const EmulatorConfig& config);
 
 /// The emulator camera: renders the frame whose exposure is centred on each scheduled frame

@@ -11,6 +11,7 @@ compression:
   workers: 2                  # threads compressing frames (ISA-L igzip, zlib streams)
   level: 1                    # igzip level 0..3
   backlog: 8                  # frames waiting for or in compression; beyond: stored RAW (counted)
+  nice: 10                    # niceness of these threads: receiving and writing go first (0..19)
 
 queue:
   items: 256                  # samples waiting for the writer thread; beyond: dropped (counted)

@@ -1,5 +1,5 @@
 # Recordings in MCAP (https://mcap.dev/spec): writer, validating reader, recovery of damaged files.
-# Pure: std, zlib (CRC32) and ISA-L (the frames' zlib-stream encoder and decoder) only.
+# Pure: std, zlib and ISA-L (CRC32, the frames' zlib-stream encoder and decoder) only.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ISAL REQUIRED IMPORTED_TARGET GLOBAL libisal)
 add_library(flatsight_recording STATIC

@@ -43,6 +43,7 @@ bool load_config(const std::string& path, const std::vector<std::string>& topics
     const auto compression = config.section("compression");
     r.workers = static_cast<int>(compression.integer("workers", r.workers, 1, 64));
     r.zlib_level = static_cast<int>(compression.integer("level", r.zlib_level, 0, 3));
+    r.compression_nice = static_cast<int>(compression.integer("nice", r.compression_nice, 0, 19));
     r.compress_backlog = static_cast<std::size_t>(
         compression.integer("backlog", static_cast<std::int64_t>(r.compress_backlog), 1, 4096));
 

@@ -1,6 +1,8 @@
 #include "flatsight/recorder/recorder.hpp"
 
+#include <sys/resource.h>
 #include <sys/statvfs.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
@@ -90,6 +92,7 @@ bool RecorderOptions::validate(std::string* error) const {
     if (known_topics.count(t) == 0) return fail("topics: '" + t + "' is not a flatsight topic");
   }
   if (workers < 1 || workers > 64) return fail("workers: expected 1 to 64");
+  if (compression_nice < 0 || compression_nice > 19) return fail("compression_nice: expected 0 to 19");
   if (zlib_level < 0 || zlib_level > 3) return fail("zlib_level: expected 0 to 3");
   if (compress_backlog < 1) return fail("compress_backlog: expected at least 1");
   if (queue_items < 1) return fail("queue_items: expected at least 1");
@@ -178,7 +181,26 @@ void Recorder::submit(const std::string& topic, std::vector<std::uint8_t>&& cdr,
   writer_cv_.notify_one();
 }
 
+std::vector<std::uint8_t> Recorder::take_buffer() {
+  std::lock_guard lock(pool_mutex_);
+  if (pool_.empty()) return {};
+  std::vector<std::uint8_t> buffer = std::move(pool_.back());
+  pool_.pop_back();
+  return buffer;
+}
+
+void Recorder::recycle(std::vector<std::uint8_t>&& buffer) {
+  if (buffer.capacity() < (64u << 10) || buffer.capacity() > (16u << 20)) return;  // small ones are cheap
+  std::lock_guard lock(pool_mutex_);
+  if (pool_.size() < kBufferPool) pool_.push_back(std::move(buffer));
+}
+
 void Recorder::worker_loop() {
+  // Below the threads that receive and write: what these cannot compress in time is stored RAW.
+  if (options_.compression_nice > 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), options_.compression_nice) != 0) {
+    std::fprintf(stderr, "flatsight-recorder: cannot lower the compression threads' priority (nice %d)\n",
+                 options_.compression_nice);
+  }
   thread_local std::vector<std::uint8_t> encoded, rewritten;
   while (true) {
     std::shared_ptr<Item> item;
@@ -322,6 +344,7 @@ void Recorder::writer_loop() {
       lock.unlock();
       if (writer_.is_open()) {
         write_item(*item);
+        recycle(std::move(item->bytes));
       } else {
         buffer_item(std::move(item));
       }

@@ -9,7 +9,8 @@
 ///
 /// Memory: at most `queue_items` samples and `queue_bytes` bytes wait for the writer (frames
 /// uncompressed until a worker is done with them), plus the pre-trigger buffer of at most
-/// `pre_trigger_max_bytes`, plus one chunk (`writer.chunk_size_bytes`) in the McapWriter.
+/// `pre_trigger_max_bytes`, plus one chunk (`writer.chunk_size_bytes`) in the McapWriter, plus
+/// `kBufferPool` buffers written out and kept for the next samples (each at most one frame).
 
 #include <atomic>
 #include <condition_variable>
@@ -50,6 +51,9 @@ struct RecorderOptions {
   Mode mode = Mode::manual;
 
   int workers = 2;            ///< compression threads
+  /// Niceness added to the compression threads (0..19): receiving, serialising and writing go
+  /// first, so a machine short of CPU stores more frames RAW instead of dropping any.
+  int compression_nice = 10;
   int zlib_level = 1;         ///< ISA-L igzip level, 0..3
   /// Frames waiting for or in compression; a frame beyond this is stored RAW.
   std::size_t compress_backlog = 8;
@@ -140,6 +144,12 @@ class Recorder {
   /// are ignored; a full queue drops the sample and counts it.
   void submit(const std::string& topic, std::vector<std::uint8_t>&& cdr, std::int64_t log_time_ns,
               std::int64_t publish_time_ns);
+
+  /// A buffer for the next sample's bytes (any thread): one the writer thread is done with when
+  /// there is one (at most `kBufferPool` are kept), else an empty vector. Saves an allocation, its
+  /// page faults and its zeroing per frame.
+  std::vector<std::uint8_t> take_buffer();
+  static constexpr std::size_t kBufferPool = 16;
 
   /// True if a sample of `topic` would be taken now (recording it, or buffering it): lets the
   /// shell skip serialising samples nobody wants.
@@ -238,6 +248,10 @@ class Recorder {
   std::chrono::steady_clock::time_point last_limits_check_{};
   std::uint64_t last_checked_bytes_ = 0;
   std::uint64_t raw_pixel_bytes_ = 0, stored_pixel_bytes_ = 0;
+
+  std::mutex pool_mutex_;
+  std::vector<std::vector<std::uint8_t>> pool_;  // buffers written out, for take_buffer()
+  void recycle(std::vector<std::uint8_t>&& buffer);
 
   mutable std::mutex status_mutex_;
   std::condition_variable status_cv_;

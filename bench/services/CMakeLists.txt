@@ -9,6 +9,15 @@ if(TARGET flatsight_test_support)
     FLATSIGHT_BIN_DIR_DEFAULT="${CMAKE_BINARY_DIR}/bin")
   add_dependencies(bench_extraction_service flatsight-extraction)
 
+  # The chain (extraction and integration as their own processes) at rising rates, and the soak.
+  flatsight_add_bench(bench_chain SOURCES chain_bench.cpp
+    LIBS flatsight::acquisition flatsight::dds flatsight::pipeline_sim flatsight::geometry flatsight::stripe
+         flatsight::sim flatsight_test_support CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_compile_definitions(bench_chain PRIVATE
+    FLATSIGHT_SOURCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}"
+    FLATSIGHT_BIN_DIR_DEFAULT="${CMAKE_BINARY_DIR}/bin")
+  add_dependencies(bench_chain flatsight-extraction flatsight-integration)
+
   # The PLC bridge in server mode, fed profiles over DDS and read over Modbus TCP on loopback.
   flatsight_add_bench(bench_hmi_bridge SOURCES hmi_bridge_bench.cpp
     LIBS flatsight::dds flatsight_test_support PkgConfig::MODBUS CLI11::CLI11 nlohmann_json::nlohmann_json)

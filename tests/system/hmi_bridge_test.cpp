@@ -510,7 +510,10 @@ TEST_CASE("as a client the bridge writes each profile into the PLC's registers w
         counters[h->sample.counter_names()[i].to_string()] = h->sample.counter_values()[i];
       }
     }
-    return counters["plc_connects"] >= 2;
+    // Health is reported once a second: wait for a report that counts the reconnection's
+    // write and profile 20's, not only the reconnection.
+    return counters["plc_connects"] >= 2 &&
+           counters["plc_blocks_written"] + counters["plc_blocks_skipped"] >= 21;
   }));
   CHECK(counters["plc_disconnects"] + counters["plc_connect_failures"] >= 1);
   // The reconnection writes the current block again, then profile 20 lands.

@@ -289,7 +289,10 @@ TEST_CASE("a recording started and stopped by `flatsight record` holds the publi
 
 TEST_CASE("`flatsight record` says which topic no recorder listens on", "[system][recorder]") {
   std::string out;
-  CHECK(record({"status", "--timeout", "1", "--domain", std::to_string(fs::testing::test_domain() + 50)}, &out) == 1);
+  // Domain 230 is outside the test domains (100..229, one per test process) and within the
+  // valid range (0..232): no recorder runs there. (test_domain() + 50 went past 232 for some pids
+  // and the command line refused the value.)
+  CHECK(record({"status", "--timeout", "1", "--domain", "230"}, &out) == 1);
   CHECK(out.find("no recorder listens on flatsight/recorder/command") != std::string::npos);
 }
 

@@ -25,11 +25,17 @@ struct Common {
   int depth;
 };
 
+// Depths are time: a reader that does not run for a while (a stall of the machine, a busy core)
+// finds what was written meanwhile only while it is in the history. At 1000 frames/s, 16 frames and
+// 256 strip profiles are 16 and 256 ms; with 4 and 32 the chain lost frames after 5-12 ms stalls of
+// this 2-core machine, and the integration lost strip profiles silently (a keep-last writer drops
+// what is not yet read; docs/performance.md). Data sharing maps depth + 1 samples of the type's
+// bound (17 x 8 MiB for frames), but only the pages written are resident.
 Common common_of(TopicQos kind) {
   switch (kind) {
-    case TopicQos::kFrames: return {BEST_EFFORT_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 4};
+    case TopicQos::kFrames: return {BEST_EFFORT_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 16};
     case TopicQos::kSpeed: return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 50};
-    case TopicQos::kStream: return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 32};
+    case TopicQos::kStream: return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 256};
     case TopicQos::kLatched: return {RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 64};
     case TopicQos::kCommand: return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 16};
     case TopicQos::kStatus: return {RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 1};

@@ -21,9 +21,9 @@ inline constexpr const char* kHealthTopic = "flatsight/health";
 
 /// The QoS class of a topic (see docs/topics.md).
 enum class TopicQos {
-  kFrames,        ///< best effort, keep last 4, data sharing when possible, asynchronous writer
+  kFrames,        ///< best effort, keep last 16, data sharing when possible, asynchronous writer
   kSpeed,         ///< reliable, keep last 50, volatile
-  kStream,        ///< reliable, keep last 32, volatile (strip profiles)
+  kStream,        ///< reliable, keep last 256, volatile (strip profiles)
   kLatched,       ///< reliable, keep last 64, transient local (flatness profiles, strip events)
   kCommand,       ///< reliable, keep last 16, volatile (recorder commands)
   kStatus,        ///< reliable, keep last 1, transient local (recorder status, strip data)

@@ -26,7 +26,7 @@ add_library(flatsight::acquisition ALIAS flatsight_acquisition)
 target_include_directories(flatsight_acquisition PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(flatsight_acquisition
   PUBLIC flatsight::dds flatsight::sim flatsight::common opencv_core
-  PRIVATE opencv_imgproc opencv_videoio PkgConfig::MODBUS Threads::Threads)
+  PRIVATE opencv_imgproc opencv_videoio PkgConfig::MODBUS Threads::Threads flatsight::recording)
 if(FLATSIGHT_ACQ_ARAVIS)
   target_link_libraries(flatsight_acquisition PRIVATE PkgConfig::ARAVIS)
   target_compile_definitions(flatsight_acquisition PRIVATE FLATSIGHT_HAVE_ARAVIS=1)

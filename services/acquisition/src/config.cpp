@@ -106,6 +106,10 @@ ConfigLoad load_config(const common::Config& root, const std::string& base_dir) 
   if (m.scale == 0.0) modbus.fail("scale", "a non-zero number", "'0'");
   if (c.speed.source == "modbus" && m.host.empty()) modbus.fail("host", "a host name or address", "''");
 
+  const auto frames = root.section("frames");
+  c.frames.encoding = frames.choice("encoding", c.frames.encoding, {"raw", "zlib"});
+  c.frames.zlib_level = static_cast<int>(frames.integer("zlib_level", c.frames.zlib_level, 0, 3));
+
   c.health_period_ms = static_cast<int>(root.section("health").integer("period_ms", 1000, 100, 60000));
 
   root.reject_unknown_keys();

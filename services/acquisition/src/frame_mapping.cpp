@@ -10,6 +10,8 @@
 #include <arv.h>
 #endif
 
+#include "flatsight/recording/frame_codec.hpp"
+
 namespace flatsight::acquisition {
 
 namespace {
@@ -133,5 +135,24 @@ bool arv_buffer_to_frame(_ArvBuffer*, idl::Frame&, std::string* error) {
   return false;
 }
 #endif
+
+bool encode_frame_zlib(const idl::Frame& raw, int level, idl::Frame& out) {
+  if (raw.encoding() != idl::FrameEncoding::RAW) return false;
+  if (!recording::encode_zlib(raw.pixels(), out.pixels(), level)) return false;
+  // A stream longer than the bound (noise does not compress) cannot be sent: the raw frame goes.
+  if (out.pixels().size() > idl::FRAME_MAX_BYTES) return false;
+  out.seq(raw.seq());
+  out.stamp_ns(raw.stamp_ns());
+  out.width(raw.width());
+  out.height(raw.height());
+  out.step(raw.step());
+  out.bits_per_pixel(raw.bits_per_pixel());
+  out.pixel_format(raw.pixel_format());
+  out.encoding(idl::FrameEncoding::ZLIB);
+  out.exposure_us(raw.exposure_us());
+  out.rate_hz(raw.rate_hz());
+  out.source(raw.source());
+  return true;
+}
 
 }  // namespace flatsight::acquisition

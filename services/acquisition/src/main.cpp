@@ -13,6 +13,7 @@
 #include <flatsight/idl/StripProfilePubSubTypes.h>
 
 #include "flatsight/acquisition/config.hpp"
+#include "flatsight/acquisition/frame_mapping.hpp"
 #include "flatsight/acquisition/service.hpp"
 #include "flatsight/acquisition/sources.hpp"
 #include "flatsight/common/clock.hpp"
@@ -29,16 +30,39 @@ namespace {
 
 class DdsOutputs final : public acq::Outputs {
  public:
-  explicit DdsOutputs(fsdds::Participant& participant)
-      : frames_(participant, fsdds::kFramesTopic), speed_(participant, fsdds::kSpeedTopic) {}
-  bool write_frame(const flatsight::idl::Frame& frame) override { return frames_.write(frame); }
+  DdsOutputs(fsdds::Participant& participant, const acq::FramesConfig& frames)
+      : frames_(participant, fsdds::kFramesTopic),
+        speed_(participant, fsdds::kSpeedTopic),
+        zlib_(frames.encoding == "zlib"),
+        zlib_level_(frames.zlib_level) {}
+  // Called by one worker (the camera's or the playback's) at a time.
+  bool write_frame(const flatsight::idl::Frame& frame) override {
+    const flatsight::idl::Frame* out = &frame;
+    if (zlib_ && frame.encoding() == flatsight::idl::FrameEncoding::RAW) {
+      if (acq::encode_frame_zlib(frame, zlib_level_, encoded_)) {
+        out = &encoded_;
+      } else {
+        ++encode_failures_;
+      }
+    }
+    frame_bytes_ += out->pixels().size();
+    return frames_.write(*out);
+  }
   bool write_speed(const flatsight::idl::SpeedSample& sample) override { return speed_.write(sample); }
   int frame_readers() const { return frames_.matched(); }
   int speed_readers() const { return speed_.matched(); }
+  /// Bytes of pixels published (after encoding), and frames sent RAW because encoding failed.
+  std::uint64_t frame_bytes() const { return frame_bytes_.load(); }
+  std::uint64_t encode_failures() const { return encode_failures_.load(); }
 
  private:
   fsdds::Writer<fsdds::FrameTypeSupport> frames_;
   fsdds::Writer<flatsight::idl::SpeedSamplePubSubType> speed_;
+  const bool zlib_;
+  const int zlib_level_;
+  flatsight::idl::Frame encoded_;  // reused: its pixel buffer keeps its capacity
+  std::atomic<std::uint64_t> frame_bytes_{0};
+  std::atomic<std::uint64_t> encode_failures_{0};
 };
 
 /// Frames per second measured between two health reports.
@@ -156,7 +180,7 @@ int main(int argc, char** argv) {
 
   int rc = 0;
   try {
-    DdsOutputs outputs(*participant);
+    DdsOutputs outputs(*participant, config.frames);
     // Before the sources: the emulator's scenario time 0 is when they are made.
     if (wait_for_readers_s > 0.0) {
       std::fprintf(stderr,
@@ -220,6 +244,9 @@ int main(int argc, char** argv) {
       // Matched peers: 0 means nobody receives what is published.
       h.set_counter("frames_readers", static_cast<std::uint64_t>(outputs.frame_readers()));
       h.set_counter("speed_readers", static_cast<std::uint64_t>(outputs.speed_readers()));
+      // Bytes per frame on the wire: frame_bytes / frames (pixels only, after frames.encoding).
+      h.set_counter("frame_bytes", outputs.frame_bytes());
+      h.set_counter("frames_encode_failures", outputs.encode_failures());
     });
     std::fprintf(stderr, "flatsight-acquisition: domain %d, camera %s, speed %s\n", participant->domain(),
                  camera_name.c_str(), speed_name.c_str());

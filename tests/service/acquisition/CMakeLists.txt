@@ -1,7 +1,7 @@
 flatsight_add_test(NAME service_acquisition_rate_control SOURCES rate_control_test.cpp
   LIBS flatsight::acquisition LABELS service)
 flatsight_add_test(NAME service_acquisition_frame_mapping SOURCES frame_mapping_test.cpp
-  LIBS flatsight::acquisition LABELS service)
+  LIBS flatsight::acquisition flatsight::recording LABELS service)
 flatsight_add_test(NAME service_acquisition_config SOURCES config_test.cpp
   LIBS flatsight::acquisition LABELS service)
 flatsight_add_test(NAME service_acquisition_service SOURCES service_test.cpp

@@ -68,3 +68,19 @@ TEST_CASE("the shipped example configuration is valid and its scenario path reso
   REQUIRE(c.ok());
   CHECK(c.config.emulator.scenario.name == "clean");
 }
+
+TEST_CASE("frames are sent raw unless frames.encoding asks for zlib, and a wrong encoding names the key",
+          "[acquisition][config]") {
+  CHECK(load("{}").config.frames.encoding == "raw");
+  const auto zlib = load("frames:\n  encoding: zlib\n  zlib_level: 2\n");
+  REQUIRE(zlib.ok());
+  CHECK(zlib.config.frames.encoding == "zlib");
+  CHECK(zlib.config.frames.zlib_level == 2);
+  const auto bad = load("frames:\n  encoding: jpeg\n");
+  REQUIRE_FALSE(bad.ok());
+  CHECK(bad.errors.front().find("'frames.encoding'") != std::string::npos);
+  CHECK(bad.errors.front().find("jpeg") != std::string::npos);
+  const auto level = load("frames:\n  zlib_level: 9\n");
+  REQUIRE_FALSE(level.ok());
+  CHECK(level.errors.front().find("'frames.zlib_level'") != std::string::npos);
+}

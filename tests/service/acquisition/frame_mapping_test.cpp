@@ -3,6 +3,7 @@
 #include <opencv2/core.hpp>
 
 #include "flatsight/acquisition/frame_mapping.hpp"
+#include "flatsight/recording/frame_codec.hpp"
 
 using flatsight::acquisition::mat_to_frame;
 namespace idl = flatsight::idl;
@@ -55,4 +56,36 @@ TEST_CASE("a colour image is mapped to grey and an unsupported one is refused wi
   cv::Mat sixteen(3, 3, CV_16UC1, cv::Scalar(1));
   CHECK_FALSE(mat_to_frame(sixteen, 9, frame, &error));
   CHECK(error.find("10, 12 or 16") != std::string::npos);
+}
+
+TEST_CASE("a frame sent zlib-compressed keeps every field and inflates to its pixels", "[acquisition]") {
+  cv::Mat image(64, 96, CV_8UC1, cv::Scalar(3));
+  cv::randu(image(cv::Rect(0, 20, 96, 8)), 0, 256);  // a noisy band in a flat frame
+  idl::Frame raw;
+  std::string error;
+  REQUIRE(mat_to_frame(image, 8, raw, &error));
+  raw.seq(41);
+  raw.stamp_ns(123456789);
+  raw.exposure_us(250.0);
+  raw.rate_hz(200.0);
+  raw.source("emulator");
+  idl::Frame z;
+  REQUIRE(flatsight::acquisition::encode_frame_zlib(raw, 1, z));
+  CHECK(z.encoding() == idl::FrameEncoding::ZLIB);
+  CHECK(z.pixels().size() < raw.pixels().size());
+  CHECK(z.seq() == 41);
+  CHECK(z.stamp_ns() == 123456789);
+  CHECK(z.width() == 96);
+  CHECK(z.height() == 64);
+  CHECK(z.step() == 96);
+  CHECK(z.bits_per_pixel() == 8);
+  CHECK(z.exposure_us() == 250.0);
+  CHECK(z.rate_hz() == 200.0);
+  CHECK(z.source() == "emulator");
+  std::vector<std::uint8_t> back;
+  REQUIRE(flatsight::recording::decode_zlib(z.pixels(), raw.pixels().size(), back, &error));
+  CHECK(back == raw.pixels());
+  // A frame already encoded is not encoded twice.
+  idl::Frame again;
+  CHECK_FALSE(flatsight::acquisition::encode_frame_zlib(z, 1, again));
 }

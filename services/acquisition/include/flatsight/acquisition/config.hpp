@@ -96,11 +96,21 @@ struct SpeedConfig {
   std::string recording_file;
 };
 
+/// How frames go on flatsight/frames (`frames:`).
+struct FramesConfig {
+  /// raw: pixels as grabbed (FrameEncoding RAW); zlib: each frame's pixels as one zlib stream
+  /// (FrameEncoding ZLIB, ISA-L through libs/recording encode_zlib), for a link too narrow for raw
+  /// frames (docs/deployment.md, two hosts). Frames that arrive encoded (a recording) go as they are.
+  std::string encoding = "raw";
+  int zlib_level = 1;  ///< ISA-L's level, 0..3 (1: the recorder's)
+};
+
 struct AcquisitionConfig {
   std::string file;  ///< the file it came from
   EmulatorConfig emulator;
   CameraConfig camera;
   SpeedConfig speed;
+  FramesConfig frames;
   int health_period_ms = 1000;
 };
 

@@ -23,4 +23,9 @@ bool mat_to_frame(const cv::Mat& image, int bits_per_pixel, idl::Frame& frame, s
 /// Mono16 formats (MONO16). Packed and colour formats give false with `error` naming the format.
 bool arv_buffer_to_frame(_ArvBuffer* buffer, idl::Frame& frame, std::string* error);
 
+/// `raw` (a RAW frame) into `out` as a ZLIB frame: every field copied, pixels one zlib stream of
+/// raw's pixels (ISA-L `level` 0..3, libs/recording encode_zlib), encoding ZLIB. Returns false
+/// (out untouched but its pixels) if raw is not RAW or the encoder failed: the caller sends raw.
+bool encode_frame_zlib(const idl::Frame& raw, int level, idl::Frame& out);
+
 }  // namespace flatsight::acquisition

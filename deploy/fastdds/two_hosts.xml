@@ -16,6 +16,7 @@
         <type>UDPv4</type>
         <sendBufferSize>16777216</sendBufferSize>
         <receiveBufferSize>16777216</receiveBufferSize>
+        <maxMessageSize>1472</maxMessageSize>
       </transport_descriptor>
     </transport_descriptors>
 

@@ -53,6 +53,13 @@ DataWriterQos writer_qos(TopicQos kind) {
   qos.durability().kind = c.durability;
   qos.history().kind = KEEP_LAST_HISTORY_QOS;
   qos.history().depth = c.depth;
+  if (c.reliability == RELIABLE_RELIABILITY_QOS) {
+    // Repairs start at a heartbeat: Fast DDS' default period (3 s) is longer than the history
+    // lasts (32 strip profiles are 0.13 s at 250 frames/s), so a sample lost on a link was
+    // overwritten before it was asked for again. 50 ms: a few repair rounds within the history
+    // (5 % packet loss between two hosts, docs/deployment.md).
+    qos.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 50'000'000);
+  }
   if (kind == TopicQos::kFrames) {
     // Frames are up to 8 MiB: fragmented asynchronously over UDP, through data sharing on one
     // host when the type allows it.

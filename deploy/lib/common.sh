@@ -14,7 +14,7 @@ FLATSIGHT_PACKAGES=(
   libdeflate-dev libisal-dev
   opencv-doc
   libcpp-httplib-dev libsqlite3-dev sqlite3 chromium nodejs
-  python3 python3-pymodbus python3-serial-asyncio python3-serial mbpoll socat openssl
+  python3 python3-pymodbus python3-serial-asyncio python3-serial mbpoll socat openssl nftables
 )
 
 log() { printf '[flatsight] %s\n' "$*" >&2; }

@@ -142,3 +142,10 @@ set_tests_properties(system_deb_package PROPERTIES TIMEOUT 900 LABELS system SKI
 flatsight_add_test(NAME system_live_equals_offline SOURCES live_offline_test.cpp
   LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 300)
 add_dependencies(system_live_equals_offline flatsight flatsight-acquisition flatsight-extraction flatsight-integration)
+
+# The edge box and the control PC as two network namespaces over a 1 Gbit/s veth link (tc tbf):
+# compressed frames across, the discovery server with 5 % packet loss, a 5 s cut. Skipped (77)
+# where namespaces cannot be made. Serial: it times frames against the link and the CPU.
+add_test(NAME system_two_hosts
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/two_hosts_test.sh ${CMAKE_BINARY_DIR}/bin ${PROJECT_SOURCE_DIR})
+set_tests_properties(system_two_hosts PROPERTIES TIMEOUT 300 LABELS system SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)

@@ -1,0 +1,154 @@
+#!/bin/bash
+# system_two_hosts: the edge box and the control PC as two network namespaces joined by a veth pair
+# rate-limited to 1 Gbit/s (tc tbf), UDP only (deploy/fastdds/two_hosts.xml), the services as real
+# processes in their namespace (deploy/lib/netns.sh, deploy/lib/two_hosts.sh).
+#   two_hosts_test.sh BIN_DIR SOURCE_DIR
+# 1. Frames cross: acquisition in "edge" sending zlib-compressed frames at TWO_HOSTS_FPS
+#    (default 50), extraction and integration in "control", multicast discovery: no frame lost,
+#    every strip profile and speed sample delivered, flatness profiles out.
+# 2. The discovery server variant (fastdds discovery in "control", every participant its client, no
+#    multicast) with the extraction on the edge, and 5 % of the packets dropped on each side (nftables
+#    numgen): the reliable topics that cross (strip profiles, speed) lose nothing.
+# 3. Frames cross again and the link is cut for 5 s (veth down, up): the frames lost are counted by
+#    the extraction and flagged in the flatness profiles, and the chain resumes by itself.
+# TWO_HOSTS_FPS (default 50) and TWO_HOSTS_STEPS (default "frames loss cut") for runs by hand.
+# Skips (77) where network namespaces cannot be made (not root, no CAP_SYS_ADMIN, no veth), or
+# without nft for step 2 (the other steps run).
+set -uo pipefail
+bin=$(cd "${1:?usage: two_hosts_test.sh BIN_DIR SOURCE_DIR}" && pwd)
+source_dir=$(cd "${2:?usage: two_hosts_test.sh BIN_DIR SOURCE_DIR}" && pwd)
+source "$source_dir/deploy/lib/netns.sh"
+source "$source_dir/deploy/lib/two_hosts.sh"
+fps=${TWO_HOSTS_FPS:-50}
+steps=" ${TWO_HOSTS_STEPS:-frames loss cut} "  # a subset, to run one step by hand
+failures=0
+fail() { echo "FAIL: $*" >&2; failures=$((failures + 1)); }
+check_eq() {  # NAME GOT WANTED
+  if [ -z "$2" ] || [ "$2" != "$3" ]; then fail "$1: got '${2}', expected '$3'"; else echo "ok: $1 = $2"; fi
+}
+check_gt() {  # NAME GOT MIN: GOT > MIN
+  if [ -z "$2" ] || [ "$2" -le "$3" ]; then fail "$1: got '${2}', expected more than $3"; else echo "ok: $1 = $2 (> $3)"; fi
+}
+
+if ! why=$(netns_check); then
+  echo "SKIP: network namespaces cannot be made here: $why"
+  exit 77
+fi
+work=$(mktemp -d /tmp/flatsight-two-hosts-XXXXXX)
+cleanup() {
+  two_hosts_kill
+  netns_teardown
+  if [ $failures -eq 0 ]; then rm -rf "$work"; else echo "logs kept in $work" >&2; fi
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+netns_setup 1gbit || { echo "FAIL: netns_setup"; exit 1; }
+TH_BIN=$bin
+TH_SCENARIO=$source_dir/deploy/scenarios/demo.yaml
+TH_FPS=$fps
+TH_CAL=$work/calibration
+TH_OUT=$work
+two_hosts_calibrate || exit 1
+
+run() {  # NAME WAY DISCOVERY: prepares and starts a run in $work/NAME
+  TH_OUT=$work/$1
+  TH_WAY=$2
+  TH_DISCOVERY=$3
+  echo "== $1: $2 over the link, discovery $3, $TH_FPS frames/s ($(date +%T), load $(uptime | sed 's/.*load average: //'))"
+  two_hosts_prepare && two_hosts_start
+}
+show() { sed 's/^/  /' "$TH_OUT/summary.txt"; }
+
+# 1. Frames cross, compressed.
+if [[ $steps != *" frames "* ]]; then
+  :
+elif run frames compressed multicast; then
+  sleep 10
+  two_hosts_stop
+  show
+  # Lost: a gap in the frames' sequence seen by the extraction (DDS' lost samples) or a frame
+  # dropped from its queue. The last frame published when the acquisition is stopped may still be
+  # in its writer's queue and never leave: sent - received may be 1 (at the end, not a gap).
+  check_eq "frames lost (sequence gaps and queue drops at the extraction)" "$(th_get frames_dropped)" 0
+  lost=$(th_get frames_lost)
+  if [ -n "$lost" ] && [ "$lost" -le 1 ] && [ "$lost" -ge 0 ]; then echo "ok: frames sent - received = $lost"; else
+    fail "frames sent - received: got '$lost', expected 0 (or 1, the frame in flight at the stop)"; fi
+  check_gt "frames received" "$(th_get frames_received)" $((fps * 5))
+  check_eq "strip profiles received" "$(th_get strip_profiles_received)" "$(th_get strip_profiles_published)"
+  check_eq "speed samples received" "$(th_get speed_received)" "$(th_get speed_sent)"
+  check_gt "flatness profiles" "$(th_get flatness_profiles)" 0
+  bpf=$(th_get frame_bytes_per_frame)
+  check_gt "bytes per frame (compressed)" "$bpf" 0
+  [ -n "$bpf" ] && [ "$bpf" -lt $((1280 * 1024)) ] || fail "compressed frames of $bpf bytes are not smaller than raw"
+else
+  fail "the frames run did not start"
+  two_hosts_kill
+fi
+
+# 2. Discovery server, extraction on the edge, 5 % loss each way.
+if [[ $steps != *" loss "* ]]; then
+  :
+elif ! command -v nft >/dev/null; then
+  echo "SKIP (step 2 only): nft not installed (Debian package nftables)"
+elif run loss profiles server; then
+  netns_loss 5 || fail "nftables refused the loss rule"
+  sleep 10
+  dropped=$(netns_loss_dropped)
+  netns_loss_off
+  two_hosts_stop
+  show
+  echo "  packets dropped by the loss rules: $dropped"
+  check_gt "packets dropped by the 5 % loss" "$dropped" 0
+  check_gt "strip profiles published" "$(th_get strip_profiles_published)" $((fps * 5))
+  check_eq "strip profiles received at 5 % loss" "$(th_get strip_profiles_received)" "$(th_get strip_profiles_published)"
+  check_eq "strip profiles dropped" "$(th_get strip_profiles_dropped)" 0
+  check_eq "speed samples received at 5 % loss" "$(th_get speed_received)" "$(th_get speed_sent)"
+  check_gt "flatness profiles" "$(th_get flatness_profiles)" 0
+  grep -q "discovery server" "$work/loss/logs/discovery-server.log" 2>/dev/null ||
+    grep -qi "server" "$work/loss/logs/discovery-server.log" || fail "the discovery server did not run"
+else
+  fail "the loss run did not start"
+  two_hosts_kill
+fi
+
+# 3. A 5 s cut with frames crossing.
+if [[ $steps != *" cut "* ]]; then
+  :
+elif run cut compressed multicast; then
+  sleep 4
+  th_health "$NETNS_CONTROL" >"$TH_OUT/health-before-cut.json"
+  echo "  cutting the link for 5 s"
+  netns_cut 5
+  sleep 3
+  th_health "$NETNS_CONTROL" >"$TH_OUT/health-after-cut-1.json"
+  sleep 1
+  th_health "$NETNS_CONTROL" >"$TH_OUT/health-after-cut-2.json"
+  for f in before-cut after-cut-1 after-cut-2; do
+    [ -s "$TH_OUT/health-$f.json" ] || fail "no health report read in the control namespace ($f)"
+  done
+  r1=$(th_counter "$TH_OUT/health-after-cut-1.json" extraction frames_received)
+  r2=$(th_counter "$TH_OUT/health-after-cut-2.json" extraction frames_received)
+  p1=$(th_counter "$TH_OUT/health-after-cut-1.json" integration strip_profiles_received)
+  p2=$(th_counter "$TH_OUT/health-after-cut-2.json" integration strip_profiles_received)
+  two_hosts_stop
+  show
+  if [ -n "$r1" ] && [ -n "$r2" ] && [ -n "$p1" ] && [ -n "$p2" ]; then
+    check_gt "frames received between two reports after the link came back (about 5 s apart)" "$((r2 - r1))" $((fps))
+    check_gt "strip profiles received in the same time" "$((p2 - p1))" $((fps))
+  else
+    fail "counters missing after the cut: frames_received '$r1' '$r2', strip_profiles_received '$p1' '$p2'"
+  fi
+  check_gt "frames lost in the cut (sent - received)" "$(th_get frames_lost)" $((fps * 3))
+  check_gt "frames counted lost by the extraction" "$(th_get frames_dropped)" 0
+  check_gt "flatness profiles flagged" "$(th_get profiles_flagged)" 0
+else
+  fail "the cut run did not start"
+  two_hosts_kill
+fi
+
+if [ $failures -gt 0 ]; then
+  echo "$failures check(s) failed"
+  exit 1
+fi
+echo "PASS"

@@ -446,8 +446,9 @@ json evaluate(const Collected& c, const Sampler& sampler, std::uint64_t seq0, st
       {"frame_to_flatness_profile_us", percentiles(flat_us)},
       {"cpu_cores", sampler.cpu(t0, t1)},
   };
-  std::uint64_t dropped = out["extraction"]["frames_dropped"].get<std::uint64_t>() +
-                          out["integration"]["strip_profiles_dropped"].get<std::uint64_t>();
+  // The extraction's drops are in `lost` (no profile for the frame); its counter over the step
+  // (warm-up included) is reported beside.
+  std::uint64_t dropped = out["integration"]["strip_profiles_dropped"].get<std::uint64_t>();
   if (settled) {
     // Every profile the extraction published over the step reached the integration (exact: both
     // counted from one pause to the next).
@@ -628,8 +629,11 @@ int main(int argc, char** argv) {
   constexpr double kInterludeRate = 50.0;
   constexpr double kInterludeS = 0.5;
   constexpr auto kPause = std::chrono::milliseconds(2000);
+  // Before the first rate, 2 s at 50 fps (a short strip and its tail) and the pause: every page of
+  // the data-sharing pools and the services' buffers is touched once.
+  constexpr std::uint64_t kPrimeFrames = 100;
   std::vector<Step> steps;
-  std::uint64_t total = 0;
+  std::uint64_t total = kPrimeFrames;
   for (double r : opt.rates) {
     Step s;
     s.rate_hz = r;
@@ -751,6 +755,18 @@ int main(int argc, char** argv) {
     json shm_during, shm_integration;
     auto next = std::chrono::steady_clock::now() + std::chrono::milliseconds(50);
     std::uint64_t seq = 0;
+    for (; seq < kPrimeFrames; ++seq) {
+      std::this_thread::sleep_until(next);
+      auto& frame = seq < kPrimeFrames * 3 / 4 ? frames.strip[seq % frames.strip.size()]
+                                                : frames.empty[seq % frames.empty.size()];
+      frame.seq(seq);
+      frame.stamp_ns(fs::common::monotonic_ns());
+      c.sent_ns[seq] = frame.stamp_ns();
+      writer.write(frame);
+      next += std::chrono::milliseconds(20);
+    }
+    std::this_thread::sleep_for(kPause);
+    next = std::chrono::steady_clock::now();
     for (auto& step : steps) {
       std::fprintf(stderr, "%s: %.0f fps, %.0f s warm-up and %.0f s measured\n", kName, step.rate_hz, opt.warmup_s,
                    opt.seconds);
@@ -814,6 +830,9 @@ int main(int argc, char** argv) {
                         step.rate_hz, true, step.first_ns, step.quiet_ns + 300'000'000);
       const double span_s = static_cast<double>(step.measured_end_ns - step.measured_start_ns) * 1e-9;
       s["rate_hz"] = step.rate_hz;
+      std::uint64_t warm_lost = 0;
+      for (std::uint64_t q = step.first_seq; q < step.measured_seq; ++q) warm_lost += c.strip_e2e_ns[q] < 0 ? 1 : 0;
+      s["warmup_frames_lost"] = warm_lost;
       s["achieved_rate_hz"] = span_s > 0 ? static_cast<double>(step.end_seq - step.measured_seq - 1) / span_s : 0.0;
       s["publisher_wakeup_late_us"] = percentiles(step.late_us);
       s["memory_at_end"] = sampler.memory(step.measured_end_ns);

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -23,6 +24,11 @@
 #include "mapping.hpp"
 
 namespace fs = flatsight;
+
+namespace {
+// The integration's worker takes strip profiles in batches, this far apart at most.
+constexpr auto kBatchPause = std::chrono::milliseconds(4);
+}  // namespace
 
 int main(int argc, char** argv) {
   fs::dds::TerminationSignals signals;
@@ -219,7 +225,13 @@ int main(int argc, char** argv) {
     while (!signals.requested()) {
       take_strip_data();
       take_speed();
-      take_profile(std::chrono::milliseconds(20));
+      if (!take_profile(std::chrono::milliseconds(20))) continue;
+      // Then what else has come, and a pause for the queue to fill: at high frame rates the worker
+      // wakes a few hundred times a second instead of once per strip profile (each wake-up costs
+      // more than integrating the profile; a flatness profile waits at most kBatchPause more).
+      while (take_profile(std::chrono::milliseconds(0))) {
+      }
+      std::this_thread::sleep_for(kBatchPause);
     }
     // Stopping: what has already arrived is integrated too, so that nothing received is lost.
     take_speed();

@@ -58,6 +58,18 @@ try {
     }
     console.log('READY');  // the test starts the camera now
     await a.waitForFunction(() => window.flatsight.latest !== null, { timeout: 90000, polling: 50 });
+    // From the first profile drawn on, the live panels (header, map, latest profile) only change
+    // texts in place: a node added per profile is garbage the renderer keeps (docs/hmi.md).
+    await a.evaluate(() => new Promise((resolve) => requestAnimationFrame(() => setTimeout(() => {
+      window.__added = { nodes: 0, profiles_from: window.flatsight.stats.drawn.length };
+      const count = (records) => { for (const r of records) window.__added.nodes += r.addedNodes.length; };
+      const mo = new MutationObserver(count);
+      for (const sel of ['header', '.map-panel', '.profile-panel']) {
+        mo.observe(document.querySelector(sel), { childList: true, subtree: true });
+      }
+      window.__addedObserver = mo;
+      resolve();
+    }, 0))));
     const profiles = new Map();
     const hashes = new Set();
     let strip = '';
@@ -86,6 +98,8 @@ try {
     out.second_page_profiles = await b.evaluate(() => window.flatsight.stats.drawn.length);
     out.second_page_rows = await b.evaluate(() => window.flatsight.rows.length);
     out.latencies_ms = await a.evaluate(() => window.flatsight.stats.drawn.map((d) => d.latency_ms));
+    out.live_nodes_added = await a.evaluate(() => { window.__addedObserver.takeRecords().forEach((r) => { window.__added.nodes += r.addedNodes.length; });
+      return { nodes: window.__added.nodes, profiles: window.flatsight.stats.drawn.length - window.__added.profiles_from }; });
     // A reload draws the same map from the bridge's snapshot.
     await sleep(300);
     out.rows_before = await a.evaluate(() => window.flatsight.rows.length);

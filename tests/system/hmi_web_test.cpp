@@ -210,6 +210,10 @@ TEST_CASE("the operators' page shows the live chain's profiles, lists the strip 
   CHECK(compared == static_cast<int>(r["profiles"].size()));
   // The map changed as profiles arrived; a second browser got them too.
   CHECK(r["distinct_maps"].get<int>() >= 3);
+  // After the first profile, the live panels change their texts in place: no node added for the
+  // profiles that followed (a new node per fibre and profile made the renderer grow).
+  CHECK(r["live_nodes_added"]["profiles"].get<int>() >= 3);
+  CHECK(r["live_nodes_added"]["nodes"].get<int>() == 0);
   CHECK(r["second_page_rows"].get<int>() >= static_cast<int>(r["profiles"].size()));
   // The history lists the strip once its tail is in; a reload draws the same map.
   CHECK(r["history_listed"] == true);

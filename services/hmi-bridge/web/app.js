@@ -15,6 +15,14 @@ const page = {
 window.flatsight = page;
 
 const $ = (id) => document.getElementById(id);
+// A text node's text, changed only when it differs.
+const setText = (node, text) => { if (node.nodeValue !== text) node.nodeValue = text; };
+// An element's text: its one text node changed in place (textContent would replace the node).
+const show = (el, text) => {
+  const f = el.firstChild;
+  if (f && f.nodeType === Node.TEXT_NODE && !f.nextSibling) setText(f, text);
+  else el.textContent = text;
+};
 const fixed = (v, d) => (v === null || v === undefined || !Number.isFinite(v) ? '-' : v.toFixed(d));
 
 // ---- colours and scale: the same as the PNG maps (libs/flatness render_map_png) ----
@@ -47,25 +55,41 @@ const packRow = (values) => Float32Array.from(values, (v) => (v === null ? NaN :
 const invalid = (v) => v === null || v === undefined || Number.isNaN(v);
 
 // The scale of a set of rows: signed if any value is negative; limit the 99th percentile of |I|
-// rounded up (a few false points must not wash out the map).
+// rounded up (a few false points must not wash out the map). The magnitudes go into one buffer
+// kept between redraws (no array of boxed numbers per profile).
+let magBuf = new Float64Array(0);
 function colourScale(rows) {
-  const mags = [];
-  let lo = 0, hi = 0;
+  let count = 0;
+  for (const r of rows) count += r.iunits.length;
+  if (magBuf.length < count) magBuf = new Float64Array(Math.max(count, 2 * magBuf.length));
+  let lo = 0, hi = 0, n = 0;
   for (const r of rows) for (const v of r.iunits) {
     if (invalid(v)) continue;
-    lo = Math.min(lo, v); hi = Math.max(hi, v);
-    mags.push(Math.abs(v));
+    if (v < lo) lo = v;
+    if (v > hi) hi = v;
+    magBuf[n++] = Math.abs(v);
   }
   let p99 = 0;
-  if (mags.length) {
-    mags.sort((a, b) => a - b);
-    p99 = mags[Math.floor((mags.length - 1) * 99 / 100)];
+  if (n) {
+    const mags = magBuf.subarray(0, n).sort();
+    p99 = mags[Math.floor((n - 1) * 99 / 100)];
   }
   const limit = niceCeil(Math.max(p99, 1e-3));
   const signed = lo < 0;
   return { signed, limit, cmin: signed ? -limit : 0, hi, clipped: Math.max(-lo, hi) > limit,
-           colour: (v) => (signed ? diverging(v / limit) : diverging(v / limit)) };
+           colour: (v) => diverging(v / limit) };
 }
+
+// Colours as RGBA words for a canvas's pixel buffer (byte order of the platform), 1024 steps from
+// -1 to 1 of the scale's limit: the map's pixels are written from it, no allocation per pixel.
+const LITTLE = new Uint8Array(new Uint32Array([1]).buffer)[0] === 1;
+const rgba = (c) => (LITTLE ? ((255 << 24) | (c[2] << 16) | (c[1] << 8) | c[0]) >>> 0
+                            : ((c[0] << 24) | (c[1] << 16) | (c[2] << 8) | 255) >>> 0);
+const STEPS = 1024;
+const TABLE = Uint32Array.from({ length: STEPS + 1 }, (_, i) => rgba(diverging(-1 + (2 * i) / STEPS).map(Math.round)));
+const GREY_RGBA = rgba(GREY), EMPTY_RGBA = rgba([248, 248, 248]);
+const tableColour = (v, limit) =>
+  TABLE[Math.round((Math.max(-1, Math.min(1, v / limit)) + 1) * STEPS / 2)];
 
 // ---- the map ----
 
@@ -105,28 +129,41 @@ function drawMap(c, rows, widthMm, windowM) {
   const n = last.iunits.length;
   // Cells: each pixel row shows the profile whose interval centre is nearest (as the PNG).
   const W = Math.round(pw * ratio), H = Math.round(ph * ratio);
-  // One pixel buffer per canvas, reused at every redraw.
-  if (!c._img || c._img.width !== W || c._img.height !== H) c._img = ctx.createImageData(W, H);
-  const img = c._img;
+  // One pixel buffer per canvas, reused at every redraw, written as 32-bit words; the fibre of
+  // each pixel column and the colours of the row being drawn are kept with it.
+  if (!c._img || c._img.width !== W || c._img.height !== H) {
+    c._img = ctx.createImageData(W, H);
+    c._px = new Uint32Array(c._img.data.buffer);
+    c._fibreOf = new Uint16Array(W);
+    c._fibres = -1;
+  }
+  const img = c._img, px32 = c._px, fibreOf = c._fibreOf;
+  if (c._fibres !== n) {
+    for (let px = 0; px < W; ++px) fibreOf[px] = Math.min(n - 1, Math.floor(((px + 0.5) / W) * n));
+    c._fibres = n;
+    c._rowColours = new Uint32Array(n);
+  }
+  const rowColours = c._rowColours;
   const centres = visible.map((r) => 0.5 * (r.start_m + r.end_m));
   const measuredTo = last.end_m;
-  let k = 0;
+  let k = 0, coloured = -1;
   for (let py = 0; py < H; ++py) {
     const y = y0 + ((py + 0.5) / H) * (y1 - y0);
-    const base = py * W * 4;
+    const base = py * W;
     if (y > measuredTo) {
-      for (let px = 0; px < W; ++px) { const o = base + px * 4; img.data[o] = img.data[o + 1] = img.data[o + 2] = 248; img.data[o + 3] = 255; }
+      px32.fill(EMPTY_RGBA, base, base + W);
       continue;
     }
     while (k + 1 < visible.length && Math.abs(centres[k + 1] - y) <= Math.abs(centres[k] - y)) ++k;
-    const row = visible[k].iunits;
-    for (let px = 0; px < W; ++px) {
-      const j = Math.min(row.length - 1, Math.floor(((px + 0.5) / W) * row.length));
-      const v = row[j];
-      const col = invalid(v) ? GREY : sc.colour(v);
-      const o = base + px * 4;
-      img.data[o] = col[0]; img.data[o + 1] = col[1]; img.data[o + 2] = col[2]; img.data[o + 3] = 255;
+    if (coloured !== k) {
+      const row = visible[k].iunits;
+      for (let j = 0; j < n; ++j) {
+        const v = j < row.length ? row[j] : NaN;
+        rowColours[j] = invalid(v) ? GREY_RGBA : tableColour(v, sc.limit);
+      }
+      coloured = k;
     }
+    for (let px = 0; px < W; ++px) px32[base + px] = rowColours[fibreOf[px]];
   }
   ctx.putImageData(img, Math.round(ml * ratio), Math.round(mt * ratio));
   // The strip's edges: the plot's left and right borders.
@@ -269,20 +306,20 @@ function redraw() {
       page.stats.drawn.push({ strip_id: page.latest.strip_id, interval: page.latest.interval, latency_ms: ms });
       if (page.stats.drawn.length > 2000) page.stats.drawn.splice(0, 1000);
     }
-    $('map-title').textContent = page.strip ? page.strip + (page.tail ? ' (tail out)' : '') : '';
+    show($('map-title'), page.strip ? page.strip + (page.tail ? ' (tail out)' : '') : '');
   });
 }
 
 function showLatest(p) {
   page.latest = p;
-  $('p-interval').textContent = String(p.interval);
-  $('p-range').textContent = fixed(p.start_m, 1) + ' - ' + fixed(p.end_m, 1);
-  $('p-defect').textContent = defectWords(p.defect);
-  $('p-max').textContent = fixed(p.max_iunits, 1);
-  $('p-steep').textContent = fixed(p.max_steepness_pct, 2);
-  $('p-quality').textContent = fixed(p.quality * 100, 0);
-  $('p-coverage').textContent = fixed(p.coverage * 100, 0);
-  $('p-flags').textContent = p.quality_words.length ? p.quality_words.join(', ') : 'good';
+  show($('p-interval'), String(p.interval));
+  show($('p-range'), fixed(p.start_m, 1) + ' - ' + fixed(p.end_m, 1));
+  show($('p-defect'), defectWords(p.defect));
+  show($('p-max'), fixed(p.max_iunits, 1));
+  show($('p-steep'), fixed(p.max_steepness_pct, 2));
+  show($('p-quality'), fixed(p.quality * 100, 0));
+  show($('p-coverage'), fixed(p.coverage * 100, 0));
+  show($('p-flags'), p.quality_words.length ? p.quality_words.join(', ') : 'good');
   // The zone and fibre cells are made once and their texts updated in place: a new DOM per
   // profile is garbage the renderer keeps over a shift.
   const zones = $('zones');
@@ -304,10 +341,12 @@ function showLatest(p) {
     p.iunits.forEach((v, j) => {
       const d = document.createElement('div');
       d.dataset.fibre = String(j);
+      d.append(document.createTextNode(''));
       fibres.append(d);
     });
   }
-  p.iunits.forEach((v, j) => { fibres.children[j].textContent = j + ': ' + (v === null ? 'invalid' : v.toFixed(2)); });
+  // nodeValue, not textContent: setting textContent makes a new text node each time.
+  p.iunits.forEach((v, j) => { fibres.children[j].firstChild.nodeValue = j + ': ' + (v === null ? 'invalid' : v.toFixed(2)); });
   drawProfile(p);
 }
 
@@ -325,57 +364,72 @@ function addProfile(p) {
   page.widthMm = widthOf(p) || page.widthMm;
   p._sent = p.sent_unix_ms;
   showLatest(p);
-  $('strip-id').textContent = p.strip_id;
-  $('position').textContent = fixed(p.end_m, 1);
+  show($('strip-id'), p.strip_id);
+  show($('position'), fixed(p.end_m, 1));
   redraw();
 }
 
 function showState(s) {
   const line = s.line;
-  $('strip-id').textContent = line.strip_id || '-';
+  show($('strip-id'), line.strip_id || '-');
   const st = $('strip-state');
-  st.textContent = line.strip_present ? 'rolling' : (line.strip_id ? 'tail out' : 'no strip');
+  show(st, line.strip_present ? 'rolling' : (line.strip_id ? 'tail out' : 'no strip'));
   st.className = 'tag' + (line.strip_present ? ' rolling' : '');
-  $('position').textContent = line.strip_id ? fixed(line.position_m, 1) : '-';
-  $('speed').textContent = line.speed_mps === null ? '-' : fixed(line.speed_mps * 60, 1);
-  $('profiles').textContent = String(line.profiles);
+  show($('position'), line.strip_id ? fixed(line.position_m, 1) : '-');
+  show($('speed'), line.speed_mps === null ? '-' : fixed(line.speed_mps * 60, 1));
+  show($('profiles'), String(line.profiles));
+  // The services' rows are made when their number changes, and their texts updated in place
+  // every second (a new table each second is garbage the renderer collects only now and then).
   const body = $('services').tBodies[0];
-  body.replaceChildren();
-  for (const h of s.services) {
-    const tr = document.createElement('tr');
-    const cells = [h.service, h.host + ' (' + h.pid + ')', null, h.rate_per_s === null ? '-' : fixed(h.rate_per_s, 1),
-                   fixed(h.processing_p99_us / 1000, 2) + ' ms', fixed(h.latency_p99_us / 1000, 2) + ' ms', String(h.drops)];
-    cells.forEach((text, i) => {
-      const td = document.createElement('td');
-      if (i === 2) {
-        const tag = document.createElement('span');
-        tag.className = 'tag ' + h.state;
-        tag.textContent = h.state;
-        td.append(tag);
-        if (h.message) td.append(document.createTextNode(' ' + h.message));
-        td.className = 'text';
-      } else {
-        td.textContent = text;
-        if (i === 1) td.className = 'text';
+  if (body.rows.length !== s.services.length) {
+    body.replaceChildren();
+    for (let i = 0; i < s.services.length; ++i) {
+      const tr = document.createElement('tr');
+      for (let c = 0; c < 7; ++c) {
+        const td = document.createElement('td');
+        if (c === 2) {
+          const tag = document.createElement('span');
+          tag.append(document.createTextNode(''));
+          td.append(tag, document.createTextNode(''));
+        } else {
+          td.append(document.createTextNode(''));
+        }
+        if (c === 1 || c === 2) td.className = 'text';
+        tr.append(td);
       }
-      tr.append(td);
-    });
-    body.append(tr);
+      body.append(tr);
+    }
   }
+  s.services.forEach((h, i) => {
+    const cells = body.rows[i].cells;
+    const texts = [h.service, h.host + ' (' + h.pid + ')', null, h.rate_per_s === null ? '-' : fixed(h.rate_per_s, 1),
+                   fixed(h.processing_p99_us / 1000, 2) + ' ms', fixed(h.latency_p99_us / 1000, 2) + ' ms', String(h.drops)];
+    texts.forEach((text, c) => {
+      if (c === 2) {
+        const tag = cells[2].firstChild;
+        const cls = 'tag ' + h.state;
+        if (tag.className !== cls) tag.className = cls;
+        setText(tag.firstChild, h.state);
+        setText(cells[2].lastChild, h.message ? ' ' + h.message : '');
+      } else {
+        setText(cells[c].firstChild, text);
+      }
+    });
+  });
   const r = s.recorder;
   const tag = $('rec-state');
   // Start only when idle, stop only when recording; neither without a recorder.
   $('rec-start').disabled = !r || r.state !== 'idle';
   $('rec-stop').disabled = !r || r.state !== 'recording';
   if (!r) {
-    tag.textContent = 'not seen';
+    show(tag, 'not seen');
     tag.className = 'tag';
-    $('rec-detail').textContent = 'no recorder status on flatsight/recorder/status';
+    show($('rec-detail'), 'no recorder status on flatsight/recorder/status');
   } else {
-    tag.textContent = r.state;
+    show(tag, r.state);
     tag.className = 'tag ' + r.state;
-    $('rec-detail').textContent = (r.file ? r.file + ', ' : '') + r.frames + ' frames, ' +
-      (r.bytes / 1e6).toFixed(1) + ' MB, ' + r.dropped + ' dropped' + (r.message ? ' - ' + r.message : '');
+    show($('rec-detail'), (r.file ? r.file + ', ' : '') + r.frames + ' frames, ' +
+      (r.bytes / 1e6).toFixed(1) + ' MB, ' + r.dropped + ' dropped' + (r.message ? ' - ' + r.message : ''));
   }
 }
 
@@ -427,7 +481,7 @@ function connect() {
 }
 function setLink(up) {
   const l = $('link');
-  l.textContent = up ? 'live' : 'reconnecting';
+  show(l, up ? 'live' : 'reconnecting');
   l.className = 'tag ' + (up ? 'live' : 'down');
   if (up) loadHistory();
 }
@@ -449,7 +503,7 @@ async function loadHistory() {
   } catch (err) {
     return;
   }
-  $('history-note').textContent = data.archive ? '' : 'No coil archive configured on the bridge (archive.path).';
+  show($('history-note'), data.archive ? '' : 'No coil archive configured on the bridge (archive.path).');
   const body = $('history').tBodies[0];
   body.replaceChildren();
   for (const s of data.strips) {
@@ -511,7 +565,7 @@ async function recorder(action) {
   const text = await r.text();
   if (r.status === 403) sessionStorage.removeItem('flatsight-token');
   else if (r.ok) sessionStorage.setItem('flatsight-token', token);
-  $('rec-message').textContent = r.ok ? action + ' sent' : 'refused: ' + text.trim();
+  show($('rec-message'), r.ok ? action + ' sent' : 'refused: ' + text.trim());
 }
 
 window.addEventListener('DOMContentLoaded', () => {

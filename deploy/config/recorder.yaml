@@ -28,6 +28,7 @@ quota_mb: 0                   # the directory's .mcap files above this: oldest d
 file:
   chunk_size_kb: 4096         # a crash loses at most the chunk being filled
   fsync: none                 # none | every_chunk (a power loss then loses at most that chunk)
+  drop_behind: true           # write the file out and drop it from the page cache behind the writer
 
 calibration: ""               # calibration file recorded as flatsight.calibration (e.g. calibration.yaml)
 configs: {}                   # service: configuration file, each recorded as flatsight.config.<service>

@@ -114,6 +114,22 @@ struct McapWriter::State {
     return status;
   }
 
+  /// drop_behind: every 8 MiB, writeback of the new bytes starts and the pages before the last
+  /// 16 MiB leave the page cache (advice only: errors are ignored, data is never lost by it).
+  std::uint64_t dropped_to = 0, flushed_to = 0;
+  void drop_behind() {
+    constexpr std::uint64_t kStep = 8u << 20, kKeep = 16u << 20;
+    if (!options.drop_behind || pos - flushed_to < kStep) return;
+    ::sync_file_range(fd, static_cast<off64_t>(flushed_to), static_cast<off64_t>(pos - flushed_to),
+                      SYNC_FILE_RANGE_WRITE);
+    flushed_to = pos;
+    if (pos > kKeep + dropped_to) {
+      const std::uint64_t to = pos - kKeep;
+      ::posix_fadvise(fd, static_cast<off_t>(dropped_to), static_cast<off_t>(to - dropped_to), POSIX_FADV_DONTNEED);
+      dropped_to = to;
+    }
+  }
+
   McapStatus sync() {
     if (status.ok() && ::fsync(fd) != 0)
       return fail(McapError::io, std::string("fsync failed: ") + std::strerror(errno));
@@ -164,6 +180,7 @@ struct McapWriter::State {
     chunk_index.clear();
     chunk_messages = 0;
     if (options.fsync == FsyncPolicy::every_chunk) sync();
+    drop_behind();
     return status;
   }
 };

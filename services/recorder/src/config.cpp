@@ -69,6 +69,7 @@ bool load_config(const std::string& path, const std::vector<std::string>& topics
     r.writer.fsync = file.choice("fsync", "none", {"none", "every_chunk"}) == "every_chunk"
                          ? recording::FsyncPolicy::every_chunk
                          : recording::FsyncPolicy::none;
+    r.writer.drop_behind = file.boolean("drop_behind", r.writer.drop_behind);
 
     r.calibration_file = relative_to(base, config.string("calibration", ""));
     const auto configs = config.section("configs");

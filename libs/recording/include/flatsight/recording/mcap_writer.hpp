@@ -52,6 +52,11 @@ struct McapWriterOptions {
   /// ChunkIndex records (every message reaches the file at once; indexed readers cannot seek).
   bool use_chunks = true;
   FsyncPolicy fsync = FsyncPolicy::none;
+  /// Behind the writer, ask the kernel to start writing the file's pages out and to drop those
+  /// written more than 16 MiB ago from the page cache (sync_file_range, posix_fadvise DONTNEED):
+  /// a recording is not read back soon, and a page cache filling with it made each write() here
+  /// two to five times as costly in CPU. Nothing is lost by it: what a crash loses is as above.
+  bool drop_behind = true;
 
   /// True when the options can be used; otherwise *error says which one is wrong.
   bool validate(std::string* error) const;

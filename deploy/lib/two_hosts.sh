@@ -104,9 +104,24 @@ ACQ
   fi
 }
 
-# The last health report of each service seen in NS within 4 s (a new participant's discovery
-# plus a report period, on a loaded machine), as JSON lines.
-th_health() { th_in "$1" "$TH_BIN/flatsight" health --wait 4 --json 2>/dev/null || true; }
+# th_health NS [SERVICE...]: the last health report of each service seen in NS within 2.5 s (a new
+# participant's discovery plus a report period), as JSON lines. Read up to three times until every
+# SERVICE named has reported: on a machine with a load of 8 a read sometimes ends before discovery.
+th_health() {
+  local ns=$1 out="" i s complete
+  shift
+  for i in 1 2 3; do
+    out=$(th_in "$ns" "$TH_BIN/flatsight" health --wait 2.5 --json 2>/dev/null) || out=""
+    complete=1
+    [ -n "$out" ] || complete=0
+    for s in "$@"; do
+      grep -q "\"service\":\"$s\"" <<<"$out" || complete=0
+    done
+    [ $complete -eq 1 ] && break
+  done
+  [ -n "$out" ] && printf '%s\n' "$out"
+  return 0
+}
 
 # th_counter FILE SERVICE COUNTER: the counter's value in a th_health capture (empty if absent).
 th_counter() {
@@ -184,17 +199,17 @@ two_hosts_start() {
 # Stops upstream first, each stage after what it read has drained, and writes summary.txt.
 two_hosts_stop() {
   local s="$TH_OUT/summary.txt"
-  th_health "$NETNS_CONTROL" >"$TH_OUT/health-running.json"
+  th_health "$NETNS_CONTROL" acquisition extraction integration >"$TH_OUT/health-running.json"
   local cpu1 t1 link1
   cpu1=$(th_cpu_s "${th_edge_pids[@]}")
   t1=$(date +%s.%N)
   link1=$(netns_counters)
   kill -TERM "$th_acq" 2>/dev/null; wait "$th_acq" 2>/dev/null
-  sleep 2.5
-  th_health "$NETNS_CONTROL" >"$TH_OUT/health-drained.json"
+  sleep 1.5
+  th_health "$NETNS_CONTROL" extraction >"$TH_OUT/health-drained.json"
   kill -TERM "$th_ext" 2>/dev/null; wait "$th_ext" 2>/dev/null
-  sleep 2
-  th_health "$NETNS_CONTROL" >"$TH_OUT/health-end.json"
+  sleep 1.5
+  th_health "$NETNS_CONTROL" integration >"$TH_OUT/health-end.json"
   kill -TERM "$th_int" 2>/dev/null; wait "$th_int" 2>/dev/null
   [ -n "$th_server" ] && { kill -TERM "$th_server" 2>/dev/null; wait "$th_server" 2>/dev/null; }
   th_pids=()

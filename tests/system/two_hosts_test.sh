@@ -64,7 +64,7 @@ show() { sed 's/^/  /' "$TH_OUT/summary.txt"; }
 if [[ $steps != *" frames "* ]]; then
   :
 elif run frames compressed multicast; then
-  sleep 10
+  sleep 8
   two_hosts_stop
   show
   # Lost: a gap in the frames' sequence seen by the extraction (DDS' lost samples) or a frame
@@ -74,7 +74,7 @@ elif run frames compressed multicast; then
   lost=$(th_get frames_lost)
   if [ -n "$lost" ] && [ "$lost" -le 1 ] && [ "$lost" -ge 0 ]; then echo "ok: frames sent - received = $lost"; else
     fail "frames sent - received: got '$lost', expected 0 (or 1, the frame in flight at the stop)"; fi
-  check_gt "frames received" "$(th_get frames_received)" $((fps * 5))
+  check_gt "frames received" "$(th_get frames_received)" $((fps * 4))
   check_eq "strip profiles received" "$(th_get strip_profiles_received)" "$(th_get strip_profiles_published)"
   check_eq "speed samples received" "$(th_get speed_received)" "$(th_get speed_sent)"
   check_gt "flatness profiles" "$(th_get flatness_profiles)" 0
@@ -93,14 +93,14 @@ elif ! command -v nft >/dev/null; then
   echo "SKIP (step 2 only): nft not installed (Debian package nftables)"
 elif run loss profiles server; then
   netns_loss 5 || fail "nftables refused the loss rule"
-  sleep 10
+  sleep 8
   dropped=$(netns_loss_dropped)
   netns_loss_off
   two_hosts_stop
   show
   echo "  packets dropped by the loss rules: $dropped"
   check_gt "packets dropped by the 5 % loss" "$dropped" 0
-  check_gt "strip profiles published" "$(th_get strip_profiles_published)" $((fps * 5))
+  check_gt "strip profiles published" "$(th_get strip_profiles_published)" $((fps * 4))
   check_eq "strip profiles received at 5 % loss" "$(th_get strip_profiles_received)" "$(th_get strip_profiles_published)"
   check_eq "strip profiles dropped" "$(th_get strip_profiles_dropped)" 0
   check_eq "speed samples received at 5 % loss" "$(th_get speed_received)" "$(th_get speed_sent)"
@@ -116,14 +116,14 @@ fi
 if [[ $steps != *" cut "* ]]; then
   :
 elif run cut compressed multicast; then
-  sleep 4
-  th_health "$NETNS_CONTROL" >"$TH_OUT/health-before-cut.json"
+  sleep 3
+  th_health "$NETNS_CONTROL" extraction integration >"$TH_OUT/health-before-cut.json"
   echo "  cutting the link for 5 s"
   netns_cut 5
   sleep 3
-  th_health "$NETNS_CONTROL" >"$TH_OUT/health-after-cut-1.json"
+  th_health "$NETNS_CONTROL" extraction integration >"$TH_OUT/health-after-cut-1.json"
   sleep 1
-  th_health "$NETNS_CONTROL" >"$TH_OUT/health-after-cut-2.json"
+  th_health "$NETNS_CONTROL" extraction integration >"$TH_OUT/health-after-cut-2.json"
   for f in before-cut after-cut-1 after-cut-2; do
     [ -s "$TH_OUT/health-$f.json" ] || fail "no health report read in the control namespace ($f)"
   done

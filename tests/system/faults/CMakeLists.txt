@@ -1,0 +1,30 @@
+# Faults of the live chain (docs/deployment.md "Faults"): every service killed mid-strip and
+# restarted as systemd does, the speed source and the camera lost for 3 s. One ctest entry per
+# group, each about a minute.
+add_executable(system_faults faults_test.cpp)
+target_link_libraries(system_faults PRIVATE flatsight_catch_main flatsight_test_support flatsight::dds)
+target_include_directories(system_faults PRIVATE ${PROJECT_SOURCE_DIR}/tests/system)
+flatsight_set_warnings(system_faults)
+set_target_properties(system_faults PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+add_dependencies(system_faults flatsight flatsight-acquisition flatsight-extraction flatsight-integration
+  flatsight-hmi-bridge flatsight-recorder)
+foreach(part kill sources)
+  add_test(NAME system_faults_${part} COMMAND system_faults "[${part}]")
+  set_tests_properties(system_faults_${part} PROPERTIES TIMEOUT 300 LABELS system
+    ENVIRONMENT "FLATSIGHT_BIN_DIR=${CMAKE_BINARY_DIR}/bin;FLATSIGHT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endforeach()
+
+# The camera the camera-unplugged fault kills: Aravis' fake GigE Vision device showing the
+# emulated strip (without Aravis the test skips that fault).
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(FAULTS_ARAVIS IMPORTED_TARGET aravis-0.8)
+endif()
+if(FAULTS_ARAVIS_FOUND)
+  add_executable(strip_gv_camera strip_gv_camera.cpp)
+  target_link_libraries(strip_gv_camera PRIVATE flatsight::sim flatsight::common PkgConfig::FAULTS_ARAVIS)
+  flatsight_set_warnings(strip_gv_camera)
+  set_target_properties(strip_gv_camera PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  add_dependencies(system_faults strip_gv_camera)
+  target_compile_definitions(system_faults PRIVATE STRIP_GV_CAMERA="$<TARGET_FILE:strip_gv_camera>")
+endif()

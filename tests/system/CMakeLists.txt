@@ -15,6 +15,8 @@ add_dependencies(system_dds_types dds_peer flatsight)
 flatsight_add_test(NAME system_acquisition SOURCES acquisition_test.cpp
   LIBS flatsight_test_support flatsight::dds LABELS system TIMEOUT 300)
 add_dependencies(system_acquisition flatsight-acquisition)
+# Its fake GigE Vision cameras and system_faults_sources' use this host's GVCP port (UDP 3956).
+set_tests_properties(system_acquisition PROPERTIES RESOURCE_LOCK gige_vision_port)
 
 flatsight_add_test(NAME system_extraction_service SOURCES extraction_service_test.cpp
   LIBS flatsight_test_support flatsight::dds flatsight::sim LABELS system TIMEOUT 600)

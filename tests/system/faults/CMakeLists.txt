@@ -13,6 +13,8 @@ foreach(part kill sources)
   set_tests_properties(system_faults_${part} PROPERTIES TIMEOUT 300 LABELS system
     ENVIRONMENT "FLATSIGHT_BIN_DIR=${CMAKE_BINARY_DIR}/bin;FLATSIGHT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endforeach()
+# Its camera uses this host's GigE Vision control port (UDP 3956), as system_acquisition's do.
+set_tests_properties(system_faults_sources PROPERTIES RESOURCE_LOCK gige_vision_port)
 
 # The camera the camera-unplugged fault kills: Aravis' fake GigE Vision device showing the
 # emulated strip (without Aravis the test skips that fault).

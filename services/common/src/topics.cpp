@@ -28,8 +28,8 @@ struct Common {
 // Depths are time: a reader that does not run for a while (a stall of the machine, a busy core)
 // finds what was written meanwhile only while it is in the history. At 1000 frames/s, 16 frames and
 // 256 strip profiles are 16 and 256 ms; with 4 and 32 the chain lost frames after 5-12 ms stalls of
-// this 2-core machine, and the integration lost strip profiles silently (a keep-last writer drops
-// what is not yet read; docs/performance.md). Data sharing maps depth + 1 samples of the type's
+// this 2-core machine, and a reader of strip profiles with the integration's QoS lost them (a
+// keep-last writer overwrites what a reader has not yet taken; docs/performance.md). Data sharing maps depth + 1 samples of the type's
 // bound (17 x 8 MiB for frames), but only the pages written are resident.
 Common common_of(TopicQos kind) {
   switch (kind) {

@@ -49,7 +49,7 @@ namespace {
 struct Options {
   std::string bin_dir = FLATSIGHT_BIN_DIR_DEFAULT;
   std::string scenario = std::string(FLATSIGHT_SOURCE_DIR_DEFAULT) + "/deploy/scenarios/adverse_all.yaml";
-  std::string profiles = std::string(FLATSIGHT_SOURCE_DIR_DEFAULT) + "/deploy/fastdds/one_host.xml";
+  std::string profiles;  // empty: UDPv4 only (see --dds-profiles)
   int rounds = 50;
   std::uint64_t seed = 0;  // 0: from std::random_device
   double rate = 100.0;
@@ -148,6 +148,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--frames", o.frames, "distinct frames rendered (published in turn)")->capture_default_str();
   app.add_option("--domain", o.domain, "DDS domain (default: 150 + pid % 50)");
+  app.add_option("--dds-profiles", o.profiles,
+                 "Fast DDS XML profiles of this process and the recorder (default: UDPv4 only, written into the "
+                 "work directory: a participant killed while it holds a lock of Fast DDS's shared-memory transport "
+                 "makes the other processes on that segment abort)");
   app.add_flag("--keep-failed", o.keep_failed, "keep the files of a round that failed (in the work directory)");
   app.add_option("--out", o.out, "write the JSON report here (default: stdout)");
   app.add_option("--work-dir", o.work_dir, "where the recordings go (default: a new /tmp dir)");
@@ -172,6 +176,20 @@ int main(int argc, char** argv) {
     std::ofstream c(config);
     c << "recordings_dir: " << recordings << "\nmin_free_mb: 0\nfile:\n  chunk_size_kb: " << o.chunk_kb << "\n";
     if (o.rotate_mb > 0) c << "rotate:\n  max_mb: " << o.rotate_mb << "\n";
+  }
+  if (o.profiles.empty()) {
+    o.profiles = o.work_dir + "/udp_only.xml";
+    std::ofstream(o.profiles)
+        << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+           "<dds xmlns=\"http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles\">\n  <profiles>\n"
+           "    <transport_descriptors>\n      <transport_descriptor>\n        <transport_id>udp</transport_id>\n"
+           "        <type>UDPv4</type>\n        <sendBufferSize>4194304</sendBufferSize>\n"
+           "        <receiveBufferSize>4194304</receiveBufferSize>\n      </transport_descriptor>\n"
+           "    </transport_descriptors>\n"
+           "    <participant profile_name=\"udp_only\" is_default_profile=\"true\">\n      <rtps>\n"
+           "        <userTransports><transport_id>udp</transport_id></userTransports>\n"
+           "        <useBuiltinTransports>false</useBuiltinTransports>\n      </rtps>\n    </participant>\n"
+           "  </profiles>\n</dds>\n";
   }
   const std::map<std::string, std::string> env = {{"FLATSIGHT_DOMAIN", std::to_string(o.domain)},
                                                   {"FLATSIGHT_DDS_PROFILES", o.profiles}};
@@ -234,22 +252,32 @@ int main(int argc, char** argv) {
     while (status_in.pop_for(0ms)) {
     }
     fs::testing::Process recorder({o.bin_dir + "/flatsight-recorder", "--config", config}, env);
-    // Up when its first status arrives; the start is sent again each second until it is answered
-    // (the command reader may match after the status writer).
+    // The start is sent again (with a new id) every 3 s until one is answered: the command
+    // reader may match after the status writer, and a loaded machine may answer late. An
+    // "already recording" answer to a later one means an earlier one started the recording.
     fs::idl::RecorderCommand c;
-    c.command_id(++command_id);
     c.action(fs::idl::RecorderAction::START_RECORDING);
     c.name("kill" + std::to_string(round));
     c.origin("bench_recorder_kill");
     std::optional<fs::idl::RecorderStatus> answer;
+    std::vector<std::uint64_t> sent;
     const auto until = std::chrono::steady_clock::now() + 60s;
     auto last_sent = std::chrono::steady_clock::now() - 1h;
     while (!answer && std::chrono::steady_clock::now() < until && recorder.running()) {
-      if (std::chrono::steady_clock::now() - last_sent >= 1s) {
+      if (std::chrono::steady_clock::now() - last_sent >= 3s) {
+        c.command_id(++command_id);
         command_out.write(c);
+        sent.push_back(c.command_id());
         last_sent = std::chrono::steady_clock::now();
       }
-      if (auto s = status_in.pop_for(50ms); s && s->sample.command_id() == c.command_id()) answer = s->sample;
+      auto s = status_in.pop_for(50ms);
+      if (!s || std::find(sent.begin(), sent.end(), s->sample.command_id()) == sent.end()) continue;
+      if (!s->sample.command_refused() || s->sample.message().to_string().rfind("already recording", 0) == 0) {
+        answer = s->sample;
+        answer->command_refused(false);
+      } else {
+        answer = s->sample;
+      }
     }
     if (!answer || answer->command_refused()) {
       std::fprintf(stderr, "bench_recorder_kill: round %d: the recorder did not start recording: %s\n%s\n", round,
@@ -369,6 +397,7 @@ int main(int argc, char** argv) {
       {"kill_ms_range", {o.min_ms, o.max_ms}},
       {"chunk_kb", o.chunk_kb},
       {"rotate_mb", o.rotate_mb},
+      {"dds_profiles", o.profiles},
       {"cores", std::thread::hardware_concurrency()},
       {"rounds_run", o.rounds},
       {"rounds_passed", passed},

@@ -16,7 +16,7 @@
 # TH_DISCOVERY: multicast (Fast DDS' simple discovery) or server (a discovery server, `fastdds
 # discovery`, in "control"; every participant a client of it, no multicast).
 #
-# summary.txt: frames_sent frames_received frames_dropped frames_lost frame_bytes_per_frame
+# summary.txt: frames_per_s (the acquisition's, in its last report before the stop) frames_sent frames_received frames_dropped frames_lost frame_bytes_per_frame
 # strip_profiles_published strip_profiles_received speed_sent speed_received flatness_profiles
 # profiles_flagged edge_cpu_percent seconds edge_tx_bytes control_tx_bytes edge_qdisc_dropped
 # control_qdisc_dropped, and load (uptime's load average at the end).
@@ -204,20 +204,21 @@ two_hosts_stop() {
   cpu1=$(th_cpu_s "${th_edge_pids[@]}")
   t1=$(date +%s.%N)
   link1=$(netns_counters)
-  kill -TERM "$th_acq" 2>/dev/null; wait "$th_acq" 2>/dev/null
+  kill -TERM "$th_acq" 2>/dev/null; wait "$th_acq" 2>/dev/null || true
   sleep 1.5
   th_health "$NETNS_CONTROL" extraction >"$TH_OUT/health-drained.json"
-  kill -TERM "$th_ext" 2>/dev/null; wait "$th_ext" 2>/dev/null
+  kill -TERM "$th_ext" 2>/dev/null; wait "$th_ext" 2>/dev/null || true
   sleep 1.5
   th_health "$NETNS_CONTROL" integration >"$TH_OUT/health-end.json"
-  kill -TERM "$th_int" 2>/dev/null; wait "$th_int" 2>/dev/null
-  [ -n "$th_server" ] && { kill -TERM "$th_server" 2>/dev/null; wait "$th_server" 2>/dev/null; }
+  kill -TERM "$th_int" 2>/dev/null; wait "$th_int" 2>/dev/null || true
+  if [ -n "$th_server" ]; then kill -TERM "$th_server" 2>/dev/null; wait "$th_server" 2>/dev/null || true; fi
   th_pids=()
-  local sent speed_sent frames bytes received dropped published sp_received sp_dropped sp_in speed_dropped flat flagged
+  local sent speed_sent frames bytes rate received dropped published sp_received sp_dropped sp_in speed_dropped flat flagged
   sent=$(sed -n 's/.*acquisition: \([0-9]*\) frames, \([0-9]*\) speed samples.*/\1/p' "$TH_OUT/logs/acquisition.log")
   speed_sent=$(sed -n 's/.*acquisition: \([0-9]*\) frames, \([0-9]*\) speed samples.*/\2/p' "$TH_OUT/logs/acquisition.log")
   frames=$(th_counter "$TH_OUT/health-running.json" acquisition frames)
   bytes=$(th_counter "$TH_OUT/health-running.json" acquisition frame_bytes)
+  rate=$(th_counter "$TH_OUT/health-running.json" acquisition frames_per_s)
   received=$(th_counter "$TH_OUT/health-drained.json" extraction frames_received)
   dropped=$(th_counter "$TH_OUT/health-drained.json" extraction frames_dropped)
   published=$(sed -n 's/.*stopping (\([0-9]*\) profiles published.*/\1/p' "$TH_OUT/logs/extraction.log")
@@ -231,6 +232,7 @@ two_hosts_stop() {
     echo "way=$TH_WAY"
     echo "discovery=$TH_DISCOVERY"
     echo "fps=$TH_FPS"
+    echo "frames_per_s=${rate:-}"
     echo "frames_sent=${sent:-}"
     echo "frames_received=${received:-}"
     echo "frames_dropped=${dropped:-}"

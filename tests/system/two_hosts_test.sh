@@ -81,6 +81,14 @@ elif run frames compressed multicast; then
   bpf=$(th_get frame_bytes_per_frame)
   check_gt "bytes per frame (compressed)" "$bpf" 0
   [ -n "$bpf" ] && [ "$bpf" -lt $((1280 * 1024)) ] || fail "compressed frames of $bpf bytes are not smaller than raw"
+  # The frames went over the veth (not through shared memory or data sharing past the link).
+  wire=$(th_get edge_tx_bytes)
+  received=$(th_get frames_received)
+  if [ -n "$bpf" ] && [ -n "$wire" ] && [ -n "$received" ] && [ "$wire" -ge $((bpf * received * 9 / 10)) ]; then
+    echo "ok: $wire bytes over the link from the edge for $received frames of $bpf bytes"
+  else
+    fail "only '$wire' bytes over the link from the edge for '$received' frames of '$bpf' bytes"
+  fi
 else
   fail "the frames run did not start"
   two_hosts_kill

@@ -247,6 +247,7 @@ struct FaultResult {
   double first_report_s = -1.0;    // restart -> the restarted service's first health report
   double first_strip_profile_s = -1.0;  // back -> first strip profile from the extraction
   double first_profile_s = -1.0;   // back -> first profile of any quality
+  double head_in_s = -1.0;         // restart -> a restarted integration logs its first strip's head
   double first_usable_s = -1.0;    // back -> first usable profile
   int around = 0;                  // profiles whose stamps overlap [down, back]
   int wrong = 0;                   // of which published without a loss flag
@@ -260,11 +261,11 @@ void print(const FaultResult& r) {
   std::string counted;
   for (const auto& [k, v] : r.counted) counted += (counted.empty() ? "" : ", ") + ("\"" + k + "\": " + std::to_string(v));
   std::printf("fault {\"fault\": \"%s\", \"down_s\": %.2f, \"first_report_s\": %.2f, \"first_strip_profile_s\": %.2f, "
-              "\"first_profile_s\": %.2f, \"first_usable_s\": %.2f, "
+              "\"head_in_s\": %.2f, \"first_profile_s\": %.2f, \"first_usable_s\": %.2f, "
               "\"profiles_around\": %d, \"usable_around\": %d, \"unflagged_around\": %d, \"flags_around\": %u, "
               "\"flags_after\": %u, \"load\": %.2f, \"counted\": {%s}}\n",
               r.fault.c_str(), 1e-9 * static_cast<double>(r.back_ns - r.down_ns), r.first_report_s,
-              r.first_strip_profile_s, r.first_profile_s,
+              r.first_strip_profile_s, r.head_in_s, r.first_profile_s,
               r.first_usable_s, r.around, r.usable_around, r.wrong, r.flags_around, r.flags_after, load_average(), counted.c_str());
   std::fflush(stdout);
 }
@@ -362,6 +363,12 @@ TEST_CASE("each service killed with SIGKILL mid-strip and started 2 s later: the
     chain.pump(2000);  // RestartSec=2
     r.back_ns = now_ns();
     chain.start(name);
+    // The restarted integration's own view: when its first strip began (it had strip profiles).
+    if (name == "integration") {
+      if (chain.pump_until(15.0, [&] { return chain.process(name).err().find(" head in") != std::string::npos; })) {
+        r.head_in_s = 1e-9 * static_cast<double>(now_ns() - r.back_ns);
+      }
+    }
     // The restarted service reports on flatsight/health again (the chain's profiles say the rest).
     const auto pid = static_cast<std::uint32_t>(chain.process(name).pid());
     const bool back = steady(chain, r.back_ns, 15.0) &&

@@ -114,7 +114,7 @@ std::vector<Spec> specs(const MapOptions& o) {
   Field flags = plain("quality_flags", ValueType::kBits, 1, "why the profile may not be usable");
   flags.bits = {{0, "speed_missing"},       {1, "speed_nonpositive"}, {2, "time_backwards"},
                 {3, "frame_gap"},           {4, "fibres_interpolated"}, {5, "fibres_invalid"},
-                {6, "interval_invalid"}};
+                {6, "interval_invalid"},    {7, "head_missed"}};
   s.push_back({Area::kProfile, flags});
   s.push_back({Area::kProfile, plain("sequence_end", ValueType::kUint16, 1, "the same counter as sequence_begin")});
 

@@ -13,6 +13,7 @@
 #include <fstream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -323,4 +324,12 @@ TEST_CASE("the live hub turns bytes that are not UTF-8 from another publisher in
   const json snap = json::parse(hub.snapshot_json());
   REQUIRE(snap["state"]["services"].size() == 1);
   CHECK(snap["state"]["services"][0]["state"] == "warning");
+}
+
+TEST_CASE("the page names every quality flag of the profile in words, and an unknown bit by number", "[web]") {
+  using V = std::vector<std::string>;
+  CHECK(br::quality_flag_words(0).empty());
+  CHECK(br::quality_flag_words(8) == V{"frames missing"});
+  CHECK(br::quality_flag_words(64 | 128) == V{"interval not usable", "strip joined under way"});
+  CHECK(br::quality_flag_words(1u << 8) == V{"bit 8"});
 }

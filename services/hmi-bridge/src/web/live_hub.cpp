@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 
 #include <nlohmann/json.hpp>
 
@@ -59,12 +60,13 @@ std::uint64_t drops(const ServiceHealthInfo& h) {
 std::vector<std::string> quality_flag_words(std::uint32_t flags) {
   static const char* const kWords[] = {"speed missing",        "speed zero or negative", "time went backwards",
                                        "frames missing",       "fibre gaps interpolated", "some fibres invalid",
-                                       "interval not usable"};
+                                       "interval not usable",  "strip joined under way"};
+  constexpr int kNamed = static_cast<int>(std::size(kWords));
   std::vector<std::string> out;
-  for (int b = 0; b < 7; ++b) {
+  for (int b = 0; b < kNamed; ++b) {
     if ((flags & (1u << b)) != 0) out.emplace_back(kWords[b]);
   }
-  for (int b = 7; b < 32; ++b) {
+  for (int b = kNamed; b < 32; ++b) {
     if ((flags & (1u << b)) != 0) out.push_back("bit " + std::to_string(b));
   }
   return out;

@@ -93,6 +93,8 @@ int main(int argc, char** argv) {
       h.set_counter("frames_writers", static_cast<std::uint64_t>(frames.matched()));
       h.set_counter("strip_profiles_readers", static_cast<std::uint64_t>(profiles_out.matched()));
       h.set_counter("frames_dropped", frames.dropped());
+      h.set_counter("frames_dropped_queue", frames.queue_dropped());
+      h.set_counter("frames_lost_dds", frames.dds_lost());
       h.set_counter("profiles_published", published.load());
       h.set_counter("frames_unusable", bad_frames.load());
       h.set_counter("frames_without_strip", no_strip.load());

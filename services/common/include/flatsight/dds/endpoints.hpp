@@ -140,6 +140,10 @@ class Reader {
   std::uint64_t received() const { return listener_.queue.pushed(); }
   /// Samples lost: queue overflow, plus samples DDS reports as lost (best-effort gaps).
   std::uint64_t dropped() const { return listener_.queue.dropped() + listener_.lost.load(); }
+  /// The two parts of dropped(): queue overflow (the worker fell behind), and samples DDS reported
+  /// lost (overwritten in the writer's history before they were taken, or lost on a link).
+  std::uint64_t queue_dropped() const { return listener_.queue.dropped(); }
+  std::uint64_t dds_lost() const { return listener_.lost.load(); }
   std::size_t queue_high_water() const { return listener_.queue.high_water(); }
 
  private:

@@ -421,6 +421,8 @@ json evaluate(const Collected& c, const Sampler& sampler, std::uint64_t seq0, st
       {"extraction",
        {{"frames_received", diff(ex0, ex1, "frames_received")},
         {"frames_dropped", diff(ex0, ex1, "frames_dropped")},
+        {"frames_dropped_queue", diff(ex0, ex1, "frames_dropped_queue")},
+        {"frames_lost_dds", diff(ex0, ex1, "frames_lost_dds")},
         {"profiles_published", published},
         {"profiles_over_1ms", over},
         {"fraction_over_1ms", fraction_over},

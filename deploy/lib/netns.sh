@@ -160,11 +160,15 @@ netns_loss_dropped() {
   echo "$total"
 }
 
+# The link down for SECONDS, then up. The kernel removes the routes through a device that goes
+# down; the address's own route comes back with it, the multicast route is added again here.
 netns_cut() {
   local seconds=$1
   ip -n "$NETNS_EDGE" link set "$NETNS_EDGE_DEV" down
   sleep "$seconds"
   ip -n "$NETNS_EDGE" link set "$NETNS_EDGE_DEV" up
+  ip -n "$NETNS_EDGE" route replace 224.0.0.0/4 dev "$NETNS_EDGE_DEV" 2>/dev/null || true
+  ip -n "$NETNS_CONTROL" route replace 224.0.0.0/4 dev "$NETNS_CONTROL_DEV" 2>/dev/null || true
 }
 
 # "edge_tx_bytes=N edge_tx_packets=N control_tx_bytes=N control_tx_packets=N edge_qdisc_dropped=N

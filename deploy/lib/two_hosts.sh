@@ -105,12 +105,12 @@ ACQ
 }
 
 # th_health NS [SERVICE...]: the last health report of each service seen in NS within 2.5 s (a new
-# participant's discovery plus a report period), as JSON lines. Read up to three times until every
+# participant's discovery plus a report period), as JSON lines. Read up to four times until every
 # SERVICE named has reported: on a machine with a load of 8 a read sometimes ends before discovery.
 th_health() {
   local ns=$1 out="" i s complete
   shift
-  for i in 1 2 3; do
+  for i in 1 2 3 4; do
     out=$(th_in "$ns" "$TH_BIN/flatsight" health --wait 2.5 --json 2>/dev/null) || out=""
     complete=1
     [ -n "$out" ] || complete=0

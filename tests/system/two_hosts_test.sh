@@ -147,7 +147,9 @@ elif run cut compressed multicast; then
   else
     fail "counters missing after the cut: frames_received '$r1' '$r2', strip_profiles_received '$p1' '$p2'"
   fi
-  check_gt "frames lost in the cut (sent - received)" "$(th_get frames_lost)" $((fps * 3))
+  # At least 3 s of frames at the rate the acquisition reached (below fps on a loaded machine).
+  reached=$(th_get frames_per_s)
+  check_gt "frames lost in the 5 s cut (sent - received)" "$(th_get frames_lost)" $((${reached:-$fps} * 3))
   check_gt "frames counted lost by the extraction" "$(th_get frames_dropped)" 0
   check_gt "flatness profiles flagged" "$(th_get profiles_flagged)" 0
 else

@@ -378,10 +378,14 @@ json evaluate(const Collected& c, const Sampler& sampler, std::uint64_t seq0, st
   }
   std::vector<double> flat_us;
   std::uint64_t gap_flagged = 0;
+  std::map<std::string, std::uint64_t> flag_counts;  // flatness profiles with each quality bit
   for (std::size_t i = 0; i < c.flatness.size(); ++i) {
     if (c.flatness[i].first < t0 || c.flatness[i].first > t1) continue;
     flat_us.push_back(c.flatness[i].second);
     if ((c.flatness_flags[i] & fs::idl::QUALITY_FRAME_GAP) != 0) ++gap_flagged;
+    for (unsigned bit = 0; bit < 32; ++bit) {
+      if ((c.flatness_flags[i] & (1u << bit)) != 0) ++flag_counts["bit_" + std::to_string(1u << bit)];
+    }
   }
   const Report* ex0 = report_before(c.reports, "extraction", from_ns);
   const Report* in0 = report_before(c.reports, "integration", from_ns);
@@ -444,6 +448,7 @@ json evaluate(const Collected& c, const Sampler& sampler, std::uint64_t seq0, st
          integ_p99.empty() ? 0.0 : *std::max_element(integ_p99.begin(), integ_p99.end())}}},
       {"flatness_profiles", flat_us.size()},
       {"flatness_profiles_frame_gap", gap_flagged},
+      {"flatness_profiles_by_quality_flag", flag_counts},
       {"frame_to_strip_profile_us", percentiles(e2e_us)},
       {"frame_to_flatness_profile_us", percentiles(flat_us)},
       {"cpu_cores", sampler.cpu(t0, t1)},

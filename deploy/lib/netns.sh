@@ -32,6 +32,7 @@
 # a namespace, as on this kernel), netns_setup raises the host's values if they are lower (never
 # lowers them) and says so: the 16 MiB buffers are silently cut to the cap otherwise.
 
+NETNS_MTU=${NETNS_MTU:-1500}  # 9000: jumbo frames, with TH_MAX_MESSAGE=8972 (deploy/lib/two_hosts.sh)
 NETNS_TBF_BURST=${NETNS_TBF_BURST:-256kb}
 NETNS_TBF_LIMIT=${NETNS_TBF_LIMIT:-33554432}
 NETNS_SOCKET_MAX=${NETNS_SOCKET_MAX:-33554432}
@@ -82,7 +83,8 @@ netns_setup() {
   ip -n "$NETNS_EDGE" addr add "$NETNS_EDGE_IP/30" dev "$NETNS_EDGE_DEV" &&
     ip -n "$NETNS_CONTROL" addr add "$NETNS_CONTROL_IP/30" dev "$NETNS_CONTROL_DEV" &&
     ip -n "$NETNS_EDGE" link set lo up && ip -n "$NETNS_CONTROL" link set lo up &&
-    ip -n "$NETNS_EDGE" link set "$NETNS_EDGE_DEV" up && ip -n "$NETNS_CONTROL" link set "$NETNS_CONTROL_DEV" up ||
+    ip -n "$NETNS_EDGE" link set "$NETNS_EDGE_DEV" mtu "$NETNS_MTU" up &&
+    ip -n "$NETNS_CONTROL" link set "$NETNS_CONTROL_DEV" mtu "$NETNS_MTU" up ||
     { netns_teardown; return 1; }
   # Multicast (Fast DDS' default discovery) leaves by the veth: the only interface with a route.
   ip -n "$NETNS_EDGE" route add 224.0.0.0/4 dev "$NETNS_EDGE_DEV" 2>/dev/null || true

@@ -13,6 +13,7 @@
 #   raw         frames as grabbed (1280x1024 8-bit: 1.3 MB each)
 #   compressed  frames zlib-compressed by the acquisition (frames.encoding: zlib)
 #   profiles    the extraction runs in "edge": only strip profiles (and speed) cross
+# TH_MAX_MESSAGE: the UDP datagram size instead of two_hosts.xml's 1472 (8972 for jumbo frames).
 # TH_DISCOVERY: multicast (Fast DDS' simple discovery) or server (a discovery server, `fastdds
 # discovery`, in "control"; every participant a client of it, no multicast).
 #
@@ -91,6 +92,13 @@ frames:
   encoding: $encoding
 ACQ
   local xml="$TH_SOURCE/deploy/fastdds/two_hosts.xml"
+  if [ -n "${TH_MAX_MESSAGE:-}" ]; then
+    # Another datagram size (jumbo frames: 8972 with NETNS_MTU=9000).
+    sed "s|<maxMessageSize>1472</maxMessageSize>|<maxMessageSize>$TH_MAX_MESSAGE</maxMessageSize>|" "$xml" >"$TH_OUT/base.xml"
+    grep -q "<maxMessageSize>$TH_MAX_MESSAGE</maxMessageSize>" "$TH_OUT/base.xml" ||
+      { th_log "$xml: no <maxMessageSize>1472</maxMessageSize> to replace"; return 1; }
+    xml="$TH_OUT/base.xml"
+  fi
   if [ "$TH_DISCOVERY" = multicast ]; then
     cp "$xml" "$TH_OUT/dds.xml"
   else

@@ -2,18 +2,24 @@
 
 #include <isa-l/igzip_lib.h>
 
+#include <algorithm>
 #include <array>
 #include <limits>
 #include <memory>
 
 namespace flatsight::recording {
 
-bool encode_zlib(std::span<const std::uint8_t> raw, std::vector<std::uint8_t>& out, int level) {
+std::size_t zlib_bound(std::size_t raw_size) {
+  // Stored blocks cost 5 bytes per 64 KiB; the header and trailer 6: this bound always suffices.
+  return raw_size + raw_size / 8 + 1024;
+}
+
+std::size_t encode_zlib(std::span<const std::uint8_t> raw, std::span<std::uint8_t> out, int level) {
   static constexpr std::array<std::uint32_t, 4> kLevelBufferSizes = {
       ISAL_DEF_LVL0_DEFAULT, ISAL_DEF_LVL1_DEFAULT, ISAL_DEF_LVL2_DEFAULT, ISAL_DEF_LVL3_DEFAULT};
-  out.clear();
-  if (level < 0 || level > 3 || raw.size() > std::numeric_limits<std::uint32_t>::max() / 2) {
-    return false;
+  if (level < 0 || level > 3 || raw.size() > std::numeric_limits<std::uint32_t>::max() / 2 ||
+      out.size() < zlib_bound(raw.size())) {
+    return 0;
   }
   thread_local std::vector<std::uint8_t> level_buffer;
   level_buffer.resize(kLevelBufferSizes[static_cast<std::size_t>(level)]);
@@ -25,17 +31,24 @@ bool encode_zlib(std::span<const std::uint8_t> raw, std::vector<std::uint8_t>& o
   z.gzip_flag = IGZIP_ZLIB;
   z.end_of_stream = 1;
   z.flush = NO_FLUSH;
-  // Stored blocks cost 5 bytes per 64 KiB; the header and trailer 6: this bound always suffices.
-  out.resize(raw.size() + raw.size() / 8 + 1024);
   z.next_in = const_cast<std::uint8_t*>(raw.data());
   z.avail_in = static_cast<std::uint32_t>(raw.size());
   z.next_out = out.data();
-  z.avail_out = static_cast<std::uint32_t>(out.size());
-  if (isal_deflate_stateless(&z) != COMP_OK) {
+  z.avail_out = static_cast<std::uint32_t>(std::min<std::size_t>(out.size(), std::numeric_limits<std::uint32_t>::max()));
+  if (isal_deflate_stateless(&z) != COMP_OK) return 0;
+  return z.total_out;
+}
+
+bool encode_zlib(std::span<const std::uint8_t> raw, std::vector<std::uint8_t>& out, int level) {
+  out.clear();
+  if (level < 0 || level > 3 || raw.size() > std::numeric_limits<std::uint32_t>::max() / 2) return false;
+  out.resize(zlib_bound(raw.size()));
+  const std::size_t n = encode_zlib(raw, std::span<std::uint8_t>(out), level);
+  if (n == 0) {
     out.clear();
     return false;
   }
-  out.resize(z.total_out);
+  out.resize(n);
   return true;
 }
 

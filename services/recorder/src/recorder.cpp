@@ -201,6 +201,7 @@ void Recorder::worker_loop() {
     std::fprintf(stderr, "flatsight-recorder: cannot lower the compression threads' priority (nice %d)\n",
                  options_.compression_nice);
   }
+  // The stream goes into `encoded`, kept at its largest size (nothing allocated or zeroed per frame).
   thread_local std::vector<std::uint8_t> encoded, rewritten;
   while (true) {
     std::shared_ptr<Item> item;
@@ -220,14 +221,21 @@ void Recorder::worker_loop() {
       item->stored = Item::Stored::zlib;  // arrived compressed: kept as it is
       item->raw_pixels = static_cast<std::uint64_t>(layout.height) * layout.step;
       item->stored_pixels = layout.pixels_size;
-    } else if (recording::encode_zlib(
-                   std::span<const std::uint8_t>(item->bytes.data() + layout.pixels_offset, layout.pixels_size),
-                   encoded, options_.zlib_level)) {
-      rewrite_frame_cdr(item->bytes, layout, encoded, kFrameEncodingZlib, rewritten);
+    } else if (const std::size_t n = [&] {
+                 if (encoded.size() < recording::zlib_bound(layout.pixels_size)) {
+                   encoded.resize(recording::zlib_bound(layout.pixels_size));
+                 }
+                 return recording::encode_zlib(
+                     std::span<const std::uint8_t>(item->bytes.data() + layout.pixels_offset, layout.pixels_size),
+                     std::span<std::uint8_t>(encoded), options_.zlib_level);
+               }();
+               n > 0) {
+      rewrite_frame_cdr(item->bytes, layout, std::span<const std::uint8_t>(encoded.data(), n), kFrameEncodingZlib,
+                        rewritten);
       item->bytes.swap(rewritten);  // the raw buffer stays with this worker for the next frame
       item->stored = Item::Stored::zlib;
       item->raw_pixels = layout.pixels_size;
-      item->stored_pixels = encoded.size();
+      item->stored_pixels = n;
     } else {
       item->stored = Item::Stored::raw;
       item->raw_pixels = item->stored_pixels = layout.pixels_size;

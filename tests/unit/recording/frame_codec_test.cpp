@@ -60,6 +60,22 @@ TEST_CASE("an empty frame and incompressible bytes round-trip", "[recording][cod
   CHECK(back == random);
 }
 
+TEST_CASE("the stream written into a kept buffer is the same, and a buffer too small is refused", "[recording][codec]") {
+  const auto raw = noisy_frame(1280 * 48, 5);
+  std::vector<std::uint8_t> z;
+  REQUIRE(encode_zlib(raw, z, 1));
+  std::vector<std::uint8_t> kept(flatsight::recording::zlib_bound(raw.size()), 0xAB);
+  const std::size_t n = encode_zlib(raw, std::span<std::uint8_t>(kept), 1);
+  REQUIRE(n == z.size());
+  CHECK(std::equal(z.begin(), z.end(), kept.begin()));
+  // Again into the same bytes (what the recorder's workers do frame after frame).
+  CHECK(encode_zlib(raw, std::span<std::uint8_t>(kept), 1) == n);
+  CHECK(std::equal(z.begin(), z.end(), kept.begin()));
+  std::vector<std::uint8_t> small(flatsight::recording::zlib_bound(raw.size()) - 1);
+  CHECK(encode_zlib(raw, std::span<std::uint8_t>(small), 1) == 0);
+  CHECK(encode_zlib(raw, std::span<std::uint8_t>(kept), 4) == 0);
+}
+
 TEST_CASE("a level out of range is refused", "[recording][codec]") {
   std::vector<std::uint8_t> z = {1, 2, 3};
   const std::vector<std::uint8_t> raw(100, 5);

@@ -19,6 +19,15 @@ namespace flatsight::recording {
 /// the caller treats as "store the frame RAW".
 bool encode_zlib(std::span<const std::uint8_t> raw, std::vector<std::uint8_t>& out, int level = 1);
 
+/// The bytes encode_zlib's stream of `raw_size` bytes can take at most (stored blocks, header and
+/// trailer included).
+std::size_t zlib_bound(std::size_t raw_size);
+
+/// The same stream written into `out` (at least zlib_bound(raw.size()) bytes, e.g. a buffer kept
+/// from frame to frame: nothing is allocated or zeroed per frame). Returns its length, or 0 if
+/// the encoder failed, `level` is out of 0..3 or `out` is too small.
+std::size_t encode_zlib(std::span<const std::uint8_t> raw, std::span<std::uint8_t> out, int level = 1);
+
 /// Inflates the zlib stream `encoded`, which must give exactly `expected_size` bytes, into `out`
 /// (resized to `expected_size`). Returns false with a one-line reason in *error (if given) when the
 /// stream is damaged, ends early, or gives more or fewer bytes than expected.

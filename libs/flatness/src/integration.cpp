@@ -197,6 +197,14 @@ void FlatnessIntegrator::begin_strip(std::string strip_id) {
 }
 
 void FlatnessIntegrator::add_speed(std::int64_t stamp_ns, double speed_mps) noexcept {
+  if (have_speed_stamp_ && last_speed_stamp_ns_ - stamp_ns > kSpeedClockJumpNs) {
+    // Far behind the last sample: the source runs on another clock now (restarted on another
+    // machine, a recording played again). Its old samples are of no use; the new ones are taken.
+    carry_.flags |= quality_flags::kTimeBackwards;
+    speeds_.clear();
+    have_speed_stamp_ = false;
+    ++speed_clock_resets_;
+  }
   if (have_speed_stamp_ && stamp_ns <= last_speed_stamp_ns_) {
     carry_.flags |= quality_flags::kTimeBackwards;
     ++carry_.speed_rejected;

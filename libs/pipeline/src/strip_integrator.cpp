@@ -64,6 +64,7 @@ void StripIntegrator::add_speed(std::int64_t stamp_ns, double speed_mps, bool va
     integrator_.add_speed(stamp_ns, speed_mps);
     return;
   }
+  if (!speed_history_.empty() && speed_history_.back().first - stamp_ns > kClockJumpNs) speed_history_.clear();
   speed_history_.emplace_back(stamp_ns, speed_mps);
   while (!speed_history_.empty() && speed_history_.front().first < stamp_ns - params_.speed_history_ns) {
     speed_history_.pop_front();
@@ -197,6 +198,18 @@ void StripIntegrator::end(std::int64_t stamp_ns) noexcept {
 
 void StripIntegrator::add_profile(const StripProfileData& profile) noexcept {
   ++frames_;
+  // Numbered again from below and far back in time: the frame source is on a new clock (it was
+  // restarted on another machine, a recording is played again). Nothing can be integrated across
+  // that: the strip under way ends at its last frame, and the next is joined under way.
+  if (frames_ > 1 && profile.frame_seq <= last_seq_ && last_stamp_ns_ - profile.stamp_ns > kClockJumpNs) {
+    ++clock_resets_;
+    if (active_) end(last_stamp_ns_);
+    head_buffer_.clear();
+    absent_run_ = 0;
+    seen_absent_ = false;
+  }
+  last_seq_ = profile.frame_seq;
+  last_stamp_ns_ = profile.stamp_ns;
   // Narrower than the narrowest strip the fibres accept, it is not a strip (a few false points
   // between the roll-path limits, or the last columns of a passing tail).
   const bool present = profile.strip_present &&

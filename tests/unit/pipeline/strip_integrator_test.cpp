@@ -207,3 +207,41 @@ TEST_CASE("a restarted integration numbers on after the strips on disk and appen
   CHECK(read() == before);
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("frames and speed on a new clock end the strip under way and start a joined one, not rejected for ever",
+          "[pipeline]") {
+  // A frame source restarted on another machine (or a recording played again): frames numbered
+  // from 0 again, stamps 100 s before the last.
+  StripIntegratorParams params;
+  params.integration.interval_m = 1.0;
+  StripIntegrator integ(params);
+  std::vector<flatness::FlatnessProfile> profiles;
+  std::vector<StripEventData> events;
+  feed(integ, 0, 200, 20, profiles, events);
+  const std::size_t before = profiles.size();
+  REQUIRE(before >= 2);
+  constexpr std::int64_t kBack = 100'000'000'000LL;
+  for (std::uint64_t seq = 0; seq < 300; ++seq) {
+    StripProfileData p = frame(seq, -750.0, 750.0);
+    p.stamp_ns -= kBack;
+    integ.add_speed(p.stamp_ns, 1.0, true);
+    integ.add_profile(p);
+    flatness::FlatnessProfile out;
+    while (integ.pop_profile(out)) profiles.push_back(out);
+    StripEventData e;
+    while (integ.pop_event(e)) events.push_back(e);
+  }
+  CHECK(integ.clock_resets() == 1);
+  REQUIRE(events.size() == 3);  // strip-1 head, strip-1 tail at the jump, strip-2 head
+  CHECK(events[1].kind == StripEventData::Kind::kTailOut);
+  CHECK(events[2].strip_id == "strip-2");
+  CHECK(events[2].head_missed);
+  // strip-2 is measured: its frames and speed are taken, not rejected as going backwards.
+  REQUIRE(profiles.size() >= before + 4);
+  for (std::size_t i = before; i < profiles.size(); ++i) {
+    if (profiles[i].strip_id != "strip-2") continue;
+    CHECK(profiles[i].quality.usable);
+    CHECK((profiles[i].quality.flags & flatness::quality_flags::kHeadMissed) != 0);
+  }
+  CHECK(integ.integrator().speed_clock_resets() == 1);
+}

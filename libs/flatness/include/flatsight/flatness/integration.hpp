@@ -208,7 +208,9 @@ class FlatnessIntegrator {
   void begin_strip(std::string strip_id);
 
   /// A speed reading at `stamp_ns` (same clock as the frames). Not finite, negative, above
-  /// `max_speed_mps` or not after the previous sample: rejected and counted. Samples are kept
+  /// `max_speed_mps` or not after the previous sample: rejected and counted. More than
+  /// kSpeedClockJumpNs before the previous sample: the source is on a new clock (counted in
+  /// `speed_clock_resets`, flagged kTimeBackwards); the samples kept are dropped and it is taken. Samples are kept
   /// back to 2 * `max_speed_age_ns` + `speed_wait_ns` before the newest while no frame waits
   /// (so frames lagging the speed by more than that lose their bracketing sample).
   void add_speed(std::int64_t stamp_ns, double speed_mps) noexcept;
@@ -231,6 +233,9 @@ class FlatnessIntegrator {
   /// of the frame source, stretches left out (holes) and their length along the strip, m.
   std::uint64_t frames_missing_total() const { return frames_missing_all_; }
   std::uint64_t source_restarts() const { return source_restarts_; }
+  std::uint64_t speed_clock_resets() const { return speed_clock_resets_; }
+  /// A speed stamp this far behind the previous one is a new clock, not a late sample, ns.
+  static constexpr std::int64_t kSpeedClockJumpNs = 1'000'000'000;
   std::uint64_t holes() const { return holes_all_; }
   double hole_m() const { return hole_m_all_; }
 
@@ -313,6 +318,7 @@ class FlatnessIntegrator {
   std::uint64_t speed_rejected_total_ = 0;
   std::uint64_t frames_missing_all_ = 0;
   std::uint64_t source_restarts_ = 0;
+  std::uint64_t speed_clock_resets_ = 0;
   std::uint64_t holes_all_ = 0;
   double hole_m_all_ = 0.0;
 };

@@ -99,6 +99,11 @@ class StripIntegrator {
   /// started, or restarted, while a strip was under the laser). Their profiles carry
   /// flatness::quality_flags::kHeadMissed, and their positions count from the first frame.
   std::uint64_t strips_joined() const { return strips_joined_; }
+  /// Times the frames came numbered again from below and more than kClockJumpNs back in time: a
+  /// frame source on a new clock. The strip under way ended there; the next is joined under way.
+  std::uint64_t clock_resets() const { return clock_resets_; }
+  /// A frame or speed stamp this far behind the previous one is a new clock, ns.
+  static constexpr std::int64_t kClockJumpNs = 1'000'000'000;
   /// True while the strip being measured is such a strip.
   bool head_missed() const { return active_ && head_missed_; }
   const flatness::FlatnessIntegrator& integrator() const { return integrator_; }
@@ -134,6 +139,9 @@ class StripIntegrator {
   bool seen_absent_ = false;  // a frame without the strip came since construction
   bool head_missed_ = false;  // the active strip began without a frame of roll path before it
   std::uint64_t strips_joined_ = 0;
+  std::uint64_t clock_resets_ = 0;
+  std::uint64_t last_seq_ = 0;
+  std::int64_t last_stamp_ns_ = 0;
   std::deque<Sampled> head_buffer_;
   double head_width_ = 0.0;  // tracked width of the first frame in head_buffer_ (then: the head's)
   std::uint64_t head_restarts_ = 0;

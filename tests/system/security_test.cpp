@@ -8,6 +8,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <regex>
 #include <string>
@@ -23,6 +24,7 @@
 namespace fs = flatsight;
 using fs::testing::Process;
 using fs::testing::source_dir;
+namespace fsys = std::filesystem;
 
 namespace {
 
@@ -75,6 +77,38 @@ TEST_CASE("make-site refuses bad arguments and will not replace a site's CA", "[
   }
   Process cert({"/usr/bin/openssl", "verify", "-CAfile", dir + "/ca.pem", dir + "/operator/cert.pem"});
   CHECK(cert.wait(30) == 0);
+}
+
+TEST_CASE("every XML file make-site writes is well formed for a strict parser, for one host and two",
+          "[system][security]") {
+  // Fast DDS' own parser forgives what others do not (a "--" inside a comment of the governance
+  // once); another vendor's tools read the same files, so they are checked with Python's expat.
+  for (const char* transport : {"one_host", "two_hosts"}) {
+    INFO("transport " << transport);
+    const std::string dir = fs::testing::temp_dir(std::string("flatsight-security-xml-") + transport) + "/site";
+    Process make({"/bin/bash", source_dir() + "/deploy/security/make-site", "--out", dir, "--transport", transport,
+                  "--days", "30"});
+    INFO("make-site: " << make.err() << make.out());
+    REQUIRE(make.wait(60) == 0);
+    Process parse({"/usr/bin/python3", "-c",
+                   "import glob, sys, xml.dom.minidom\n"
+                   "files = sorted(glob.glob(sys.argv[1] + '/**/*.xml', recursive=True))\n"
+                   "for f in files:\n"
+                   "    try: xml.dom.minidom.parse(f)\n"
+                   "    except Exception as e: print(f, e); sys.exit(1)\n"
+                   "print(len(files), 'parsed')\n"
+                   "sys.exit(0 if len(files) >= 3 else 2)\n",
+                   dir});
+    const int rc = parse.wait(60);
+    INFO("parser: " << parse.out() << parse.err());
+    CHECK(rc == 0);
+    if (std::string(transport) == "two_hosts") {
+      std::ifstream in(dir + "/operator/profile.xml");
+      const std::string xml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+      CHECK(xml.find("<maxMessageSize>1472</maxMessageSize>") != std::string::npos);
+    }
+    fsys::remove_all(fsys::path(dir).parent_path());
+  }
 }
 
 TEST_CASE("an operator reads the profiles; no identity or another site's identity receives nothing",

@@ -62,13 +62,14 @@ void on_signal(int) { stop = 1; }
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 3 || std::string(argv[1]) == "--help") {
+  const bool help = argc == 2 && std::string(argv[1]) == "--help";
+  if (argc != 3 || help) {
     std::fprintf(stderr,
                  "usage: strip_gv_camera SCENARIO.yaml CLOCK_FILE\n"
                  "A fake GigE Vision camera on 127.0.0.1 (Aravis' fake device) whose frames are the strip\n"
                  "emulator's 8-bit images of SCENARIO at the time since the CLOCK_MONOTONIC ns in CLOCK_FILE\n"
                  "(the acquisition's emulator.clock_file; written now when absent). Runs until SIGTERM.\n");
-    return argc == 2 ? 0 : 2;
+    return help ? 0 : 2;
   }
   auto loaded = flatsight::sim::load_scenario_file(argv[1]);
   if (!loaded.errors.empty()) {

@@ -51,5 +51,11 @@ speed:
   recording:
     file: ""                  # speed.source "recording"; empty: camera.recording.file
 
+frames:
+  encoding: raw               # raw | zlib (each frame's pixels one zlib stream, for a narrow link)
+  zlib_level: 1               # ISA-L's level 0..3
+  roi_top: 0                  # region of interest: first sensor row sent (Frame.row_offset)
+  roi_height: 0               # rows sent from roi_top; 0: every row (a full frame)
+
 health:
   period_ms: 1000

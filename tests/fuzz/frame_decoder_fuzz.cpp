@@ -31,9 +31,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       std::vector<std::uint8_t> out;
       flatsight::recorder::rewrite_frame_cdr(bytes, layout, bytes.subspan(layout.pixels_offset, layout.pixels_size),
                                              layout.encoding, out);
-      // Up to 3 bytes of padding after the pixels are accepted and not copied (by design).
+      // Every byte up to the pixels' end is copied; row_offset follows at its aligned place (the
+      // padding before it written as zeros, up to 3 bytes of padding after it not copied).
       const std::size_t end = layout.pixels_offset + layout.pixels_size;
-      if (out.size() != end || size - end > 3 || !std::equal(out.begin(), out.end(), data)) std::abort();
+      if (out.size() < end + 4 || out.size() > end + 7 || out.size() > size || size - out.size() > 3 ||
+          !std::equal(out.begin(), out.begin() + static_cast<long>(end), data)) {
+        std::abort();
+      }
+      flatsight::recorder::FrameLayout again;
+      if (!flatsight::recorder::parse_frame_cdr(out, again, &why) || again.row_offset != layout.row_offset) std::abort();
     } else if (why.empty()) {
       std::abort();
     }

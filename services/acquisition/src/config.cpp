@@ -109,6 +109,11 @@ ConfigLoad load_config(const common::Config& root, const std::string& base_dir) 
   const auto frames = root.section("frames");
   c.frames.encoding = frames.choice("encoding", c.frames.encoding, {"raw", "zlib"});
   c.frames.zlib_level = static_cast<int>(frames.integer("zlib_level", c.frames.zlib_level, 0, 3));
+  c.frames.roi_top = static_cast<int>(frames.integer("roi_top", c.frames.roi_top, 0, 65535));
+  c.frames.roi_height = static_cast<int>(frames.integer("roi_height", c.frames.roi_height, 0, 65535));
+  if (c.frames.roi_top > 0 && c.frames.roi_height == 0) {
+    frames.fail("roi_height", "a number of rows > 0 with frames.roi_top " + std::to_string(c.frames.roi_top), "'0'");
+  }
 
   c.health_period_ms = static_cast<int>(root.section("health").integer("period_ms", 1000, 100, 60000));
 

@@ -33,6 +33,7 @@ bool copy_rows(const std::uint8_t* data, std::size_t src_step, int width, int he
   frame.height(static_cast<std::uint32_t>(height));
   frame.step(static_cast<std::uint32_t>(row_bytes));
   frame.encoding(idl::FrameEncoding::RAW);
+  frame.row_offset(0);  // a full frame
   auto& pixels = frame.pixels();
   pixels.resize(total);
   if (src_step == row_bytes) {
@@ -152,6 +153,38 @@ bool encode_frame_zlib(const idl::Frame& raw, int level, idl::Frame& out) {
   out.exposure_us(raw.exposure_us());
   out.rate_hz(raw.rate_hz());
   out.source(raw.source());
+  out.row_offset(raw.row_offset());
+  return true;
+}
+
+bool crop_frame_rows(const idl::Frame& raw, std::uint32_t top, std::uint32_t height, idl::Frame& out,
+                     std::string* error) {
+  if (raw.encoding() != idl::FrameEncoding::RAW) {
+    set_error(error, "frames.roi_top/roi_height: only RAW frames can be cut to rows");
+    return false;
+  }
+  if (height == 0 || static_cast<std::uint64_t>(top) + height > raw.height() ||
+      raw.pixels().size() != static_cast<std::size_t>(raw.step()) * raw.height()) {
+    set_error(error, "frames.roi_top " + std::to_string(top) + " + frames.roi_height " + std::to_string(height) +
+                         " is beyond the frame's " + std::to_string(raw.height()) + " rows");
+    return false;
+  }
+  const std::size_t begin = static_cast<std::size_t>(raw.step()) * top;
+  const std::size_t size = static_cast<std::size_t>(raw.step()) * height;
+  out.pixels().assign(raw.pixels().begin() + static_cast<std::ptrdiff_t>(begin),
+                      raw.pixels().begin() + static_cast<std::ptrdiff_t>(begin + size));
+  out.seq(raw.seq());
+  out.stamp_ns(raw.stamp_ns());
+  out.width(raw.width());
+  out.height(height);
+  out.step(raw.step());
+  out.bits_per_pixel(raw.bits_per_pixel());
+  out.pixel_format(raw.pixel_format());
+  out.encoding(idl::FrameEncoding::RAW);
+  out.exposure_us(raw.exposure_us());
+  out.rate_hz(raw.rate_hz());
+  out.source(raw.source());
+  out.row_offset(raw.row_offset() + top);
   return true;
 }
 

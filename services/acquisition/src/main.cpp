@@ -34,12 +34,23 @@ class DdsOutputs final : public acq::Outputs {
       : frames_(participant, fsdds::kFramesTopic),
         speed_(participant, fsdds::kSpeedTopic),
         zlib_(frames.encoding == "zlib"),
-        zlib_level_(frames.zlib_level) {}
+        zlib_level_(frames.zlib_level),
+        roi_top_(static_cast<std::uint32_t>(frames.roi_top)),
+        roi_height_(static_cast<std::uint32_t>(frames.roi_height)) {}
   // Called by one worker (the camera's or the playback's) at a time.
   bool write_frame(const flatsight::idl::Frame& frame) override {
     const flatsight::idl::Frame* out = &frame;
-    if (zlib_ && frame.encoding() == flatsight::idl::FrameEncoding::RAW) {
-      if (acq::encode_frame_zlib(frame, zlib_level_, encoded_)) {
+    if (roi_height_ > 0 && frame.encoding() == flatsight::idl::FrameEncoding::RAW) {
+      std::string error;
+      if (!acq::crop_frame_rows(frame, roi_top_, roi_height_, cropped_, &error)) {
+        // Not sent: a full frame in its place would hide the misconfiguration.
+        if (roi_errors_++ == 0) std::fprintf(stderr, "flatsight-acquisition: error: %s\n", error.c_str());
+        return false;
+      }
+      out = &cropped_;
+    }
+    if (zlib_ && out->encoding() == flatsight::idl::FrameEncoding::RAW) {
+      if (acq::encode_frame_zlib(*out, zlib_level_, encoded_)) {
         out = &encoded_;
       } else {
         ++encode_failures_;
@@ -60,6 +71,10 @@ class DdsOutputs final : public acq::Outputs {
   fsdds::Writer<flatsight::idl::SpeedSamplePubSubType> speed_;
   const bool zlib_;
   const int zlib_level_;
+  const std::uint32_t roi_top_;
+  const std::uint32_t roi_height_;
+  std::uint64_t roi_errors_ = 0;  // frames.roi_* beyond the frame (logged once, frames not sent)
+  flatsight::idl::Frame cropped_;  // reused, as encoded_
   flatsight::idl::Frame encoded_;  // reused: its pixel buffer keeps its capacity
   std::atomic<std::uint64_t> frame_bytes_{0};
   std::atomic<std::uint64_t> encode_failures_{0};

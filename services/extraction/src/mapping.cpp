@@ -1,5 +1,7 @@
 #include "mapping.hpp"
 
+#include <cstring>
+
 #include <opencv2/core.hpp>
 
 #include "flatsight/recording/frame_codec.hpp"
@@ -43,10 +45,14 @@ const char* to_string(FrameDefect d) {
 
 FrameDefect decode_frame(const idl::Frame& frame, int expected_width, int expected_height,
                          std::vector<std::uint8_t>& storage, cv::Mat& image) {
-  if (static_cast<int>(frame.width()) != expected_width ||
-      static_cast<int>(frame.height()) != expected_height) {
+  // A region of interest (rows row_offset .. row_offset + height of the sensor) must lie inside
+  // the calibrated sensor; a full frame has row_offset 0 and the sensor's height.
+  const std::uint64_t rows_end = static_cast<std::uint64_t>(frame.row_offset()) + frame.height();
+  if (static_cast<int>(frame.width()) != expected_width || frame.height() == 0 ||
+      rows_end > static_cast<std::uint64_t>(expected_height)) {
     return FrameDefect::kWrongSize;
   }
+  const bool roi = static_cast<int>(frame.height()) != expected_height;
   int type = 0;
   std::size_t bytes_per_pixel = 0;
   switch (frame.pixel_format()) {
@@ -80,15 +86,37 @@ FrameDefect decode_frame(const idl::Frame& frame, int expected_width, int expect
     default:
       return FrameDefect::kUnknownEncoding;
   }
-  image = cv::Mat(static_cast<int>(frame.height()), static_cast<int>(frame.width()), type,
-                  const_cast<std::uint8_t*>(data), step);
+  cv::Mat sent;  // the rows the frame carries
+  if (roi) {
+    // Placed at its row_offset into a full-height image, the rest zero, so that rows map to the
+    // calibration exactly as in a full frame. A zlib frame was inflated into `storage` already:
+    // its rows move down in place (memmove) before the rows around them are cleared.
+    const std::size_t full = step * static_cast<std::size_t>(expected_height);
+    const std::size_t at = step * frame.row_offset();
+    if (data == storage.data()) {
+      storage.resize(full);
+      std::memmove(storage.data() + at, storage.data(), needed);
+    } else {
+      storage.resize(full);
+      std::memcpy(storage.data() + at, data, needed);
+    }
+    std::memset(storage.data(), 0, at);
+    std::memset(storage.data() + at + needed, 0, full - at - needed);
+    image = cv::Mat(expected_height, static_cast<int>(frame.width()), type, storage.data(), step);
+    sent = image.rowRange(static_cast<int>(frame.row_offset()),
+                          static_cast<int>(frame.row_offset() + frame.height()));
+  } else {
+    image = cv::Mat(static_cast<int>(frame.height()), static_cast<int>(frame.width()), type,
+                    const_cast<std::uint8_t*>(data), step);
+    sent = image;
+  }
   // A frame blinded by light (steam lit by the sun, a flash) cannot hold a stripe. Every 8th row
-  // is enough to tell, and keeps the check far below the extraction's cost.
+  // (of the rows sent) is enough to tell, and keeps the check far below the extraction's cost.
   const unsigned white = (1u << frame.bits_per_pixel()) - 1u;
   const std::size_t seen =
-      static_cast<std::size_t>((image.rows + 7) / 8) * static_cast<std::size_t>(image.cols);
-  const std::size_t saturated = type == CV_8UC1 ? count_saturated<std::uint8_t>(image, white)
-                                                : count_saturated<std::uint16_t>(image, white);
+      static_cast<std::size_t>((sent.rows + 7) / 8) * static_cast<std::size_t>(sent.cols);
+  const std::size_t saturated = type == CV_8UC1 ? count_saturated<std::uint8_t>(sent, white)
+                                                : count_saturated<std::uint16_t>(sent, white);
   if (static_cast<double>(saturated) > kMaxSaturatedFraction * static_cast<double>(seen)) {
     return FrameDefect::kSaturated;
   }

@@ -18,7 +18,10 @@ const char* to_string(FrameDefect defect);
 
 /// Decodes a Frame into an image (CV_8UC1 or CV_16UC1) without copying raw MONO8/MONO16 pixels
 /// where possible; zlib frames are inflated into `storage`. Checks the declared size against the
-/// expected one and the pixel bytes against the size. Never throws.
+/// expected one and the pixel bytes against the size. A frame of a region of interest (fewer rows
+/// than `expected_height`, its first at row_offset) is placed into a full-height image in
+/// `storage` at its row_offset, the other rows zero; one reaching past `expected_height` is
+/// kWrongSize. Never throws.
 FrameDefect decode_frame(const idl::Frame& frame, int expected_width, int expected_height,
                          std::vector<std::uint8_t>& storage, cv::Mat& image);
 

@@ -80,10 +80,13 @@ bool parse_frame_cdr(std::span<const std::uint8_t> cdr, FrameLayout& layout, std
   if (!c.have(pixels)) return fail("a Frame sample whose pixels run past its end");
   layout.pixels_offset = c.at;
   layout.pixels_size = pixels;
+  c.at += pixels;
+  layout.row_offset = static_cast<std::uint32_t>(c.read(4));
+  if (!c.ok) return fail("a Frame sample cut short after its pixels (no row_offset)");
   // Fast DDS may pad a payload to a multiple of 4; anything more is not a Frame.
-  if (cdr.size() - (c.at + pixels) > 3) {
-    return fail("a Frame sample with " + std::to_string(cdr.size() - (c.at + pixels)) +
-                " bytes after its pixels");
+  if (cdr.size() - c.at > 3) {
+    return fail("a Frame sample with " + std::to_string(cdr.size() - c.at) +
+                " bytes after its row_offset");
   }
   return true;
 }
@@ -91,12 +94,17 @@ bool parse_frame_cdr(std::span<const std::uint8_t> cdr, FrameLayout& layout, std
 void rewrite_frame_cdr(std::span<const std::uint8_t> cdr, const FrameLayout& layout,
                        std::span<const std::uint8_t> pixels, std::uint32_t encoding,
                        std::vector<std::uint8_t>& out) {
-  out.resize(layout.pixels_offset + pixels.size());
+  // The fields after the pixels (row_offset) align relative to the header: 4 bytes.
+  const std::size_t end_pixels = layout.pixels_offset + pixels.size();
+  const std::size_t row_offset_at = kHeader + ((end_pixels - kHeader + 3) / 4) * 4;
+  out.resize(row_offset_at + 4);
+  std::memset(out.data() + end_pixels, 0, row_offset_at - end_pixels);
   std::memcpy(out.data(), cdr.data(), layout.pixels_length_offset);
   put_u32(out.data() + layout.encoding_offset, encoding, layout.little_endian);
   put_u32(out.data() + layout.pixels_length_offset, static_cast<std::uint32_t>(pixels.size()),
           layout.little_endian);
   if (!pixels.empty()) std::memcpy(out.data() + layout.pixels_offset, pixels.data(), pixels.size());
+  put_u32(out.data() + row_offset_at, layout.row_offset, layout.little_endian);
 }
 
 }  // namespace flatsight::recorder

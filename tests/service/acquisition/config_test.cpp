@@ -84,3 +84,18 @@ TEST_CASE("frames are sent raw unless frames.encoding asks for zlib, and a wrong
   REQUIRE_FALSE(level.ok());
   CHECK(level.errors.front().find("'frames.zlib_level'") != std::string::npos);
 }
+
+TEST_CASE("a region of interest of rows is read from frames.roi_top and frames.roi_height", "[acquisition][config]") {
+  CHECK(load("{}").config.frames.roi_height == 0);
+  const auto roi = load("frames:\n  roi_top: 367\n  roi_height: 178\n  encoding: zlib\n");
+  REQUIRE(roi.ok());
+  CHECK(roi.config.frames.roi_top == 367);
+  CHECK(roi.config.frames.roi_height == 178);
+  const auto no_height = load("frames:\n  roi_top: 10\n");
+  REQUIRE_FALSE(no_height.ok());
+  CHECK(no_height.errors.front().find("'frames.roi_height'") != std::string::npos);
+  const auto negative = load("frames:\n  roi_top: -1\n  roi_height: 5\n");
+  REQUIRE_FALSE(negative.ok());
+  CHECK(negative.errors.front().find("'frames.roi_top'") != std::string::npos);
+  CHECK(negative.errors.front().find("-1") != std::string::npos);
+}

@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <cstring>
+
 #include <opencv2/core.hpp>
 
 #include "flatsight/acquisition/frame_mapping.hpp"
@@ -88,4 +90,39 @@ TEST_CASE("a frame sent zlib-compressed keeps every field and inflates to its pi
   // A frame already encoded is not encoded twice.
   idl::Frame again;
   CHECK_FALSE(flatsight::acquisition::encode_frame_zlib(z, 1, again));
+}
+
+TEST_CASE("a frame cut to a region of rows keeps every field, says its first row and combines with zlib",
+          "[acquisition]") {
+  cv::Mat image(64, 96, CV_8UC1);
+  cv::randu(image, 0, 256);
+  idl::Frame raw;
+  std::string error;
+  REQUIRE(mat_to_frame(image, 8, raw, &error));
+  CHECK(raw.row_offset() == 0);
+  raw.seq(7);
+  raw.stamp_ns(99);
+  raw.source("emulator");
+  idl::Frame roi;
+  REQUIRE(flatsight::acquisition::crop_frame_rows(raw, 20, 30, roi, &error));
+  CHECK(roi.height() == 30);
+  CHECK(roi.row_offset() == 20);
+  CHECK(roi.width() == 96);
+  CHECK(roi.step() == 96);
+  CHECK(roi.seq() == 7);
+  CHECK(roi.stamp_ns() == 99);
+  CHECK(roi.source() == "emulator");
+  REQUIRE(roi.pixels().size() == 30u * 96u);
+  CHECK(std::memcmp(roi.pixels().data(), image.ptr(20), roi.pixels().size()) == 0);
+  idl::Frame z;
+  REQUIRE(flatsight::acquisition::encode_frame_zlib(roi, 1, z));
+  CHECK(z.row_offset() == 20);
+  CHECK(z.height() == 30);
+  // The last row may be the frame's last; one more is refused naming the keys and the values.
+  CHECK(flatsight::acquisition::crop_frame_rows(raw, 34, 30, roi, &error));
+  CHECK_FALSE(flatsight::acquisition::crop_frame_rows(raw, 35, 30, roi, &error));
+  CHECK(error.find("frames.roi_top 35") != std::string::npos);
+  CHECK(error.find("frames.roi_height 30") != std::string::npos);
+  CHECK(error.find("64 rows") != std::string::npos);
+  CHECK_FALSE(flatsight::acquisition::crop_frame_rows(z, 0, 10, roi, &error));  // not RAW
 }

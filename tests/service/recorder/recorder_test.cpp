@@ -183,7 +183,8 @@ const fs::recording::McapMetadata* find_metadata(const ReadBack& r, const std::s
 
 TEST_CASE("a Frame's CDR layout read without the type support matches Fast DDS's serialisation", "[recorder]") {
   for (const std::string& source : std::vector<std::string>{"", "a", "ab", "abc", "abcd", "emulator", "aravis:Fake_1"}) {
-    const auto frame = make_frame(3, 33, 7, source);
+    auto frame = make_frame(3, 33, 7, source);
+    frame.row_offset(static_cast<std::uint32_t>(100 + source.size()));  // after the pixels
     const auto cdr = cdr_of(frame);
     rec::FrameLayout layout;
     std::string error;
@@ -192,6 +193,7 @@ TEST_CASE("a Frame's CDR layout read without the type support matches Fast DDS's
     CHECK(layout.height == 7);
     CHECK(layout.step == 33);
     CHECK(layout.encoding == rec::kFrameEncodingRaw);
+    CHECK(layout.row_offset == frame.row_offset());
     REQUIRE(layout.pixels_size == frame.pixels().size());
     CHECK(std::equal(frame.pixels().begin(), frame.pixels().end(), cdr.begin() + static_cast<long>(layout.pixels_offset)));
 
@@ -206,6 +208,7 @@ TEST_CASE("a Frame's CDR layout read without the type support matches Fast DDS's
     CHECK(back.seq() == frame.seq());
     CHECK(back.stamp_ns() == frame.stamp_ns());
     CHECK(back.exposure_us() == frame.exposure_us());
+    CHECK(back.row_offset() == frame.row_offset());
   }
   rec::FrameLayout layout;
   std::string error;

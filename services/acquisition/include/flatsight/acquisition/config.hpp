@@ -103,6 +103,11 @@ struct FramesConfig {
   /// frames (docs/deployment.md, two hosts). Frames that arrive encoded (a recording) go as they are.
   std::string encoding = "raw";
   int zlib_level = 1;  ///< ISA-L's level, 0..3 (1: the recorder's)
+  /// frames.roi_top, frames.roi_height: a region of interest of rows. roi_height > 0 sends only
+  /// rows roi_top .. roi_top + roi_height - 1 of each RAW frame (Frame.height = roi_height,
+  /// Frame.row_offset = roi_top), before frames.encoding; 0 sends every row.
+  int roi_top = 0;
+  int roi_height = 0;
 };
 
 struct AcquisitionConfig {

@@ -28,4 +28,11 @@ bool arv_buffer_to_frame(_ArvBuffer* buffer, idl::Frame& frame, std::string* err
 /// (out untouched but its pixels) if raw is not RAW or the encoder failed: the caller sends raw.
 bool encode_frame_zlib(const idl::Frame& raw, int level, idl::Frame& out);
 
+/// Rows `top` .. `top + height - 1` of `raw` (a RAW frame) into `out`: every field copied, height
+/// `height`, row_offset raw.row_offset() + top, pixels those rows. Returns false with `error`
+/// naming frames.roi_top and frames.roi_height, their values and the frame's height, when the rows
+/// are not all inside the frame (or raw is not RAW, or height is 0).
+bool crop_frame_rows(const idl::Frame& raw, std::uint32_t top, std::uint32_t height, idl::Frame& out,
+                     std::string* error);
+
 }  // namespace flatsight::acquisition

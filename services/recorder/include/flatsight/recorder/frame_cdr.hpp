@@ -24,6 +24,7 @@ struct FrameLayout {
   std::size_t pixels_length_offset = 0;  ///< byte offset of the pixels' length (uint32)
   std::size_t pixels_offset = 0;         ///< first pixel byte
   std::size_t pixels_size = 0;           ///< number of pixel bytes
+  std::uint32_t row_offset = 0;          ///< the frame's first sensor row (after the pixels)
 };
 
 inline constexpr std::uint32_t kFrameEncodingRaw = 0;
@@ -35,7 +36,8 @@ inline constexpr std::uint32_t kFrameEncodingZlib = 1;
 bool parse_frame_cdr(std::span<const std::uint8_t> cdr, FrameLayout& layout, std::string* error);
 
 /// Builds into `out` the Frame of `cdr` (laid out as `layout`) with `pixels` in place of its pixels
-/// and `encoding` in place of its encoding; every other byte is copied.
+/// and `encoding` in place of its encoding; every other field is copied (row_offset, after the
+/// pixels, is written again at its aligned place after the new pixels).
 void rewrite_frame_cdr(std::span<const std::uint8_t> cdr, const FrameLayout& layout,
                        std::span<const std::uint8_t> pixels, std::uint32_t encoding,
                        std::vector<std::uint8_t>& out);

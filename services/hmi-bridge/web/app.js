@@ -87,7 +87,7 @@ const rgba = (c) => (LITTLE ? ((255 << 24) | (c[2] << 16) | (c[1] << 8) | c[0]) 
                             : ((c[0] << 24) | (c[1] << 16) | (c[2] << 8) | 255) >>> 0);
 const STEPS = 1024;
 const TABLE = Uint32Array.from({ length: STEPS + 1 }, (_, i) => rgba(diverging(-1 + (2 * i) / STEPS).map(Math.round)));
-const GREY_RGBA = rgba(GREY), EMPTY_RGBA = rgba([248, 248, 248]);
+const GREY_RGBA = rgba(GREY), EMPTY_RGBA = rgba([248, 248, 248]), WHITE_RGBA = rgba([255, 255, 255]);
 const tableColour = (v, limit) =>
   TABLE[Math.round((Math.max(-1, Math.min(1, v / limit)) + 1) * STEPS / 2)];
 
@@ -200,14 +200,22 @@ function drawMap(c, rows, widthMm, windowM) {
   ctx.textAlign = 'center';
   ctx.fillText('length (m from head)', 0, 0);
   ctx.restore();
-  // Colour bar.
+  // Colour bar: its pixels from the colour table, made once per size and sign and kept with the
+  // canvas (a fillStyle string per pixel row is a parsed colour Blink keeps until its collection).
   const bx = ml + pw + 26, bw = 20;
-  for (let py = 0; py < ph; ++py) {
-    const v = sc.limit - ((py + 0.5) / ph) * (sc.limit - sc.cmin);
-    const col = sc.colour(v);
-    ctx.fillStyle = 'rgb(' + col[0] + ',' + col[1] + ',' + col[2] + ')';
-    ctx.fillRect(bx, mt + py, bw, 1);
+  const BW = Math.max(1, Math.round(bw * ratio)), BH = Math.max(1, Math.round(ph * ratio));
+  const barKey = BW + 'x' + BH + (sc.signed ? 's' : 'u');
+  if (c._barKey !== barKey) {
+    c._bar = ctx.createImageData(BW, BH);
+    const bar32 = new Uint32Array(c._bar.data.buffer);
+    const lo = sc.signed ? -1 : 0;
+    for (let py = 0; py < BH; ++py) {
+      const t = 1 - ((py + 0.5) / BH) * (1 - lo);
+      bar32.fill(tableColour(t, 1), py * BW, (py + 1) * BW);
+    }
+    c._barKey = barKey;
   }
+  ctx.putImageData(c._bar, Math.round(bx * ratio), Math.round(mt * ratio));
   ctx.strokeRect(bx - 0.5, mt - 0.5, bw + 1, ph + 1);
   ctx.fillStyle = '#111';
   ctx.textAlign = 'left';
@@ -225,7 +233,7 @@ function drawMap(c, rows, widthMm, windowM) {
 // The profile across the strip: I-units per fibre (bars, grey where not valid) and the zones' means.
 function drawProfile(p) {
   const c = $('profile');
-  const { ctx, w, h } = sizeCanvas(c);
+  const { ctx, w, h, ratio } = sizeCanvas(c);
   ctx.fillStyle = '#fff';
   ctx.fillRect(0, 0, w, h);
   if (!p) return;
@@ -239,19 +247,32 @@ function drawProfile(p) {
   const Y = (v) => mt + ((ymax - v) / (ymax - ymin)) * ph;
   const n = p.iunits.length;
   const bw = pw / Math.max(1, n);
+  // Bars: written into a pixel buffer kept with the canvas, their colours from the colour table
+  // (no fillStyle string per bar).
+  const PW = Math.max(1, Math.round(pw * ratio)), PH = Math.max(1, Math.round(ph * ratio));
+  if (!c._img || c._img.width !== PW || c._img.height !== PH) {
+    c._img = ctx.createImageData(PW, PH);
+    c._px = new Uint32Array(c._img.data.buffer);
+  }
+  const px32 = c._px;
+  px32.fill(WHITE_RGBA);
+  const dev = (y) => Math.max(0, Math.min(PH, Math.round((y - mt) * ratio)));
   for (let j = 0; j < n; ++j) {
     const v = p.iunits[j];
-    const x = ml + j * bw;
+    const xa = Math.round(j * bw * ratio);
+    const xb = Math.min(PW, Math.max(xa + 1, Math.round((j * bw + Math.max(1, bw - 0.5)) * ratio)));
+    let ya, yb, col;
     if (v === null) {
-      ctx.fillStyle = 'rgb(160,160,160)';
-      ctx.fillRect(x, mt, Math.max(1, bw - 0.5), ph);
-      continue;
+      ya = 0; yb = PH; col = GREY_RGBA;
+    } else {
+      const y = Y(v), y0 = Y(0);
+      ya = dev(Math.min(y, y0));
+      yb = Math.max(ya + 1, dev(Math.min(y, y0) + Math.max(1, Math.abs(y0 - y))));
+      col = tableColour(v, lim);
     }
-    const col = diverging(v / lim);
-    ctx.fillStyle = 'rgb(' + col[0] + ',' + col[1] + ',' + col[2] + ')';
-    const y = Y(v), y0 = Y(0);
-    ctx.fillRect(x, Math.min(y, y0), Math.max(1, bw - 0.5), Math.max(1, Math.abs(y0 - y)));
+    for (let yy = ya; yy < Math.min(PH, yb); ++yy) px32.fill(col, yy * PW + xa, yy * PW + xb);
   }
+  ctx.putImageData(c._img, Math.round(ml * ratio), Math.round(mt * ratio));
   // Zone means as steps.
   const zn = p.zone_iunits.length;
   ctx.strokeStyle = '#1d2a38';

@@ -12,6 +12,8 @@
 # TH_WAY, how the frames' content crosses the link:
 #   raw         frames as grabbed (1280x1024 8-bit: 1.3 MB each)
 #   compressed  frames zlib-compressed by the acquisition (frames.encoding: zlib)
+#   roi         only the rows of the stripe's search band (plus a margin) of each frame, raw
+#               (frames.roi_top/roi_height, chosen from the calibration by th_roi_rows)
 #   profiles    the extraction runs in "edge": only strip profiles (and speed) cross
 # TH_MAX_MESSAGE: the UDP datagram size instead of two_hosts.xml's 1472 (8972 for jumbo frames).
 # TH_DISCOVERY: multicast (Fast DDS' simple discovery) or server (a discovery server, `fastdds
@@ -65,7 +67,7 @@ two_hosts_calibrate() {
 
 # The configurations and the DDS profile of a run in TH_OUT (after two_hosts_calibrate).
 two_hosts_prepare() {
-  case "$TH_WAY" in raw|compressed|profiles) ;; *) th_log "unknown way '$TH_WAY' (raw, compressed, profiles)"; return 2 ;; esac
+  case "$TH_WAY" in raw|compressed|roi|profiles) ;; *) th_log "unknown way '$TH_WAY' (raw, compressed, roi, profiles)"; return 2 ;; esac
   case "$TH_DISCOVERY" in multicast|server) ;; *) th_log "unknown discovery '$TH_DISCOVERY' (multicast, server)"; return 2 ;; esac
   TH_CAL=${TH_CAL:-$TH_OUT/calibration}
   [ -f "$TH_CAL/calibration.yaml" ] || { th_log "$TH_CAL/calibration.yaml: run two_hosts_calibrate first"; return 1; }
@@ -74,8 +76,16 @@ two_hosts_prepare() {
 calibration: $TH_CAL/calibration.yaml
 stripe_params: $TH_CAL/roll/stripe.yaml
 EXT
-  local encoding=raw
+  local encoding=raw roi="" roi_lines=""
   [ "$TH_WAY" = compressed ] && encoding=zlib
+  if [ "$TH_WAY" = roi ]; then
+    roi=$(th_roi_rows) || return 1
+    roi_lines=$(printf '  roi_top: %s\n  roi_height: %s' $roi)
+    # shellcheck disable=SC2086
+    set -- $roi
+    th_log "region of interest: rows $1 to $(($1 + $2 - 1)) of the sensor ($2 rows) sent"
+    printf 'roi_top=%s\nroi_height=%s\n' "$1" "$2" >"$TH_OUT/roi.txt"
+  fi
   cat >"$TH_OUT/acquisition.yaml" <<ACQ
 # The emulated camera at a fixed $TH_FPS frames/s, frames sent $encoding.
 emulator:
@@ -90,6 +100,7 @@ speed:
   source: emulator
 frames:
   encoding: $encoding
+${roi_lines}
 ACQ
   local xml="$TH_SOURCE/deploy/fastdds/two_hosts.xml"
   if [ -n "${TH_MAX_MESSAGE:-}" ]; then
@@ -110,6 +121,39 @@ ACQ
       grep -q "<address>$NETNS_CONTROL_IP</address>" "$TH_OUT/dds.xml" ||
       { th_log "$xml: the client profile or its placeholder address 127.0.0.1 was not found"; return 1; }
   fi
+}
+
+# th_roi_rows: "TOP HEIGHT", the sensor rows the extraction searches: from the roll-path stripe
+# (TH_CAL/roll/stripe.yaml) up by strip_max_height_px (the global area, 128 unless stripe.yaml sets
+# it) and down by roll_search_max_half_px (the local windows, 16), each plus TH_ROI_MARGIN rows
+# (16) for the background rows next to a peak, within the image (TH_CAL/calibration.yaml).
+th_roi_rows() {
+  /usr/bin/python3 - "$TH_CAL/roll/stripe.yaml" "$TH_CAL/calibration.yaml" "${TH_ROI_MARGIN:-16}" <<'PY'
+import math, re, sys
+stripe = open(sys.argv[1]).read()
+cal = open(sys.argv[2]).read()
+margin = int(sys.argv[3])
+def num(text, key, default=None):
+    m = re.search(r"\b" + key + r"\s*:\s*([-+0-9.eE]+)", text)
+    if m is None:
+        if default is None:
+            sys.exit("th_roi_rows: no %s in %s" % (key, sys.argv[2] if text is cal else sys.argv[1]))
+        return default
+    return float(m.group(1))
+m = re.search(r"roll_path\s*:\s*\{([^}]*)\}", stripe)
+if m is None:
+    sys.exit("th_roi_rows: no roll_path {a, b, c} in " + sys.argv[1])
+a, b, c = num(m.group(1), "a"), num(m.group(1), "b"), num(m.group(1), "c")
+up = int(num(stripe, "strip_max_height_px", 128))
+down = int(num(stripe, "roll_search_max_half_px", 16))
+width, height = int(num(cal, "image_width")), int(num(cal, "image_height"))
+rows = [(a * x + b) * x + c for x in range(width)]
+top = max(0, math.floor(min(rows)) - up - margin)
+bottom = min(height, math.ceil(max(rows)) + down + margin + 1)
+if bottom <= top:
+    sys.exit("th_roi_rows: the roll-path stripe (rows %.1f..%.1f) is outside the image's %d rows" % (min(rows), max(rows), height))
+print(top, bottom - top)
+PY
 }
 
 # th_health NS [SERVICE...]: the last health report of each service seen in NS within 2.5 s (a new

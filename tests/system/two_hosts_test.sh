@@ -9,8 +9,10 @@
 # 2. The discovery server variant (fastdds discovery in "control", every participant its client, no
 #    multicast) with the extraction on the edge, and 5 % of the packets dropped on each side (nftables
 #    numgen): the reliable topics that cross (strip profiles, speed) lose nothing.
-# 3. Frames cross again and the link is cut for 5 s (veth down, up): the frames lost are counted by
-#    the extraction and flagged in the flatness profiles, and the chain resumes by itself.
+# 3. Frames cross again, as a region of interest of rows (the stripe's search band plus a margin,
+#    frames.roi_top/roi_height), and the link is cut for 5 s (veth down, up): the ROI frames give
+#    strip profiles (none refused), the frames lost are counted by the extraction and flagged in
+#    the flatness profiles, and the chain resumes by itself.
 # TWO_HOSTS_FPS (default 50) and TWO_HOSTS_STEPS (default "frames loss cut") for runs by hand.
 # Skips (77) where network namespaces cannot be made (not root, no CAP_SYS_ADMIN, no veth), or
 # without nft for step 2 (the other steps run).
@@ -120,10 +122,10 @@ else
   two_hosts_kill
 fi
 
-# 3. A 5 s cut with frames crossing.
+# 3. A 5 s cut with frames crossing as rows of interest.
 if [[ $steps != *" cut "* ]]; then
   :
-elif run cut compressed multicast; then
+elif run cut roi multicast; then
   sleep 3
   th_health "$NETNS_CONTROL" extraction integration >"$TH_OUT/health-before-cut.json"
   echo "  cutting the link for 5 s"
@@ -152,6 +154,13 @@ elif run cut compressed multicast; then
   check_gt "frames lost in the 5 s cut (sent - received)" "$(th_get frames_lost)" $((${reached:-$fps} * 3))
   check_gt "frames counted lost by the extraction" "$(th_get frames_dropped)" 0
   check_gt "flatness profiles flagged" "$(th_get profiles_flagged)" 0
+  # The rows of interest: each frame carries roi_height rows of 1280 pixels, none refused.
+  roi_height=$(sed -n 's/^roi_height=//p' "$TH_OUT/roi.txt" 2>/dev/null)
+  check_eq "bytes per frame (rows of interest: roi_height x 1280)" "$(th_get frame_bytes_per_frame)" $((${roi_height:-0} * 1280))
+  for f in after-cut-1 after-cut-2; do
+    refused=$(th_counter "$TH_OUT/health-$f.json" extraction frames_wrong_size)
+    [ -z "$refused" ] || fail "the extraction refused $refused frames of rows of interest as wrong_size ($f)"
+  done
 else
   fail "the cut run did not start"
   two_hosts_kill

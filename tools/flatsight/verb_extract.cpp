@@ -45,6 +45,7 @@ struct Input {
   std::string name;
   std::optional<cv::Mat> image;
   std::uint64_t seq = 0;
+  bool rows_of_interest = false;  ///< a recorded frame of only some rows (row_offset, fewer rows)
 };
 
 // Frames FIRST..END-1 (positions from 0 among the recording's frames) decoded as the extraction
@@ -116,9 +117,19 @@ bool load_recorded_frames(const std::string& file, const std::string& range, std
     if (!why.empty()) {
       std::fprintf(stderr, "flatsight extract: %s: %s\n", in.name.c_str(), why.c_str());
     } else {
-      cv::Mat wrapped(static_cast<int>(frame.height()), static_cast<int>(frame.width()), bpp == 2 ? CV_16UC1 : CV_8UC1,
-                      pixels.data(), frame.step());
-      in.image = wrapped.clone();
+      const int type = bpp == 2 ? CV_16UC1 : CV_8UC1;
+      cv::Mat wrapped(static_cast<int>(frame.height()), static_cast<int>(frame.width()), type, pixels.data(),
+                      frame.step());
+      if (frame.row_offset() == 0) {
+        in.image = wrapped.clone();
+      } else {
+        // Rows of interest (frames.roi_top): placed at their sensor rows, the rows above them
+        // black, so that the stripe's rows are those of a full frame (and of the calibration).
+        const int top = static_cast<int>(frame.row_offset());
+        in.image = cv::Mat::zeros(top + wrapped.rows, wrapped.cols, type);
+        wrapped.copyTo(in.image->rowRange(top, top + wrapped.rows));
+        in.rows_of_interest = true;
+      }
     }
     out.push_back(std::move(in));
   });
@@ -265,6 +276,12 @@ int run_extract(const ExtractOptions& o) {
       if (o.recording.empty()) std::fprintf(stderr, "flatsight extract: %s\n", error.c_str());
       ++failures;
       continue;
+    }
+    if (lut && input.rows_of_interest && img->cols == lut->width() && img->rows < lut->height()) {
+      // The rows below a region of interest are black too: the image is the calibrated sensor's.
+      cv::Mat full = cv::Mat::zeros(lut->height(), lut->width(), img->type());
+      img->copyTo(full.rowRange(0, img->rows));
+      img = std::move(full);
     }
     if (lut && (img->cols != lut->width() || img->rows != lut->height())) {
       std::fprintf(stderr, "flatsight extract: %s: image is %dx%d but %s is for %dx%d\n", path.c_str(),

@@ -16,7 +16,7 @@ if(TARGET flatsight_test_support)
   target_compile_definitions(bench_chain PRIVATE
     FLATSIGHT_SOURCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}"
     FLATSIGHT_BIN_DIR_DEFAULT="${CMAKE_BINARY_DIR}/bin")
-  add_dependencies(bench_chain flatsight-extraction flatsight-integration)
+  add_dependencies(bench_chain flatsight-extraction flatsight-integration flatsight-recorder flatsight)
 
   # The PLC bridge in server mode, fed profiles over DDS and read over Modbus TCP on loopback.
   flatsight_add_bench(bench_hmi_bridge SOURCES hmi_bridge_bench.cpp

@@ -8,6 +8,10 @@
 // the extraction's received -> published latency (exact count over 1 ms, and the p99 of its
 // health windows), frame -> strip profile and frame -> flatness profile end to end, the CPU and
 // resident memory (RSS, PSS) of every process, and whether frames travel through data sharing.
+// With --record DIR a real flatsight-recorder records flatsight/frames and flatsight/speed into
+// DIR over the whole run (started and stopped on flatsight/recorder/command); its frames written,
+// dropped and stored RAW or zlib come from its status, and the file is checked with `flatsight
+// recording check`.
 #include <sched.h>
 #include <unistd.h>
 
@@ -21,7 +25,9 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -32,6 +38,7 @@
 
 #include <flatsight/idl/FlatnessProfilePubSubTypes.h>
 #include <flatsight/idl/HealthPubSubTypes.h>
+#include <flatsight/idl/RecorderPubSubTypes.h>
 #include <flatsight/idl/SpeedSamplePubSubTypes.h>
 #include <flatsight/idl/StripProfilePubSubTypes.h>
 
@@ -80,6 +87,8 @@ struct Options {
   int domain = -1;
   std::string out;
   std::string work_dir;
+  std::string record_dir;
+  int recorder_workers = 2;
 };
 
 // ---- the machine: CPU time and memory of a process ----
@@ -575,6 +584,13 @@ int main(int argc, char** argv) {
   app.add_option("--domain", opt.domain, "DDS domain (default: 100 + pid % 100)");
   app.add_option("--out", opt.out, "write the JSON report here (default: stdout)");
   app.add_option("--work-dir", opt.work_dir, "configurations and the integration's strips (default: a new /tmp dir)");
+  app.add_option("--record", opt.record_dir,
+                 "also start flatsight-recorder (normal scheduling, as its unit) recording flatsight/frames and "
+                 "flatsight/speed into this directory over the whole run; report its frames written, dropped, "
+                 "stored RAW and zlib, its CPU, and `flatsight recording check` of the file");
+  app.add_option("--recorder-workers", opt.recorder_workers, "with --record: the recorder's compression.workers")
+      ->check(CLI::Range(1, 16))
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
     opt.rates = parse_rates(rates_text);
@@ -630,6 +646,26 @@ int main(int argc, char** argv) {
   }
   fs::testing::Process integration(int_argv);
   fs::testing::Process extraction(ext_argv);
+  // --record: the recorder at normal scheduling, as its unit (CPUSchedulingPolicy=other), also when
+  // this process (its parent) runs SCHED_FIFO.
+  std::unique_ptr<fs::testing::Process> recorder;
+  if (!opt.record_dir.empty()) {
+    std::filesystem::create_directories(opt.record_dir);
+    opt.record_dir = std::filesystem::canonical(opt.record_dir).string();
+    const std::string config = opt.work_dir + "/recorder.yaml";
+    std::ofstream(config) << "recordings_dir: " << opt.record_dir << "\nmin_free_mb: 0\ncompression:\n  workers: "
+                          << opt.recorder_workers << "\n";
+    std::vector<std::string> rec_argv{opt.bin_dir + "/flatsight-recorder", "--config", config};
+    for (const auto& exe : {rec_argv[0], opt.bin_dir + "/flatsight"}) {
+      if (!std::filesystem::exists(exe)) {
+        std::fprintf(stderr, "%s: --record: %s not found (build it, or --bin-dir)\n", kName, exe.c_str());
+        return 2;
+      }
+    }
+    if (opt.rt_priority > 0) rec_argv.insert(rec_argv.begin(), {"/usr/bin/chrt", "-o", "0"});
+    recorder = std::make_unique<fs::testing::Process>(
+        rec_argv, std::map<std::string, std::string>{{"FLATSIGHT_DOMAIN", domain}, {"FLATSIGHT_DDS_PROFILES", opt.profiles}});
+  }
 
   // The schedule: each rate's warm-up and measured frames, then 0.5 s of frames without a strip at
   // 50 fps (the last strip ends) and 2 s without frames (the services' reports catch up).
@@ -664,6 +700,10 @@ int main(int argc, char** argv) {
   Sampler sampler;
   sampler.names = {"extraction", "integration", "bench"};
   sampler.pids = {extraction.pid(), integration.pid(), static_cast<int>(getpid())};
+  if (recorder) {
+    sampler.names.push_back("recorder");
+    sampler.pids.push_back(recorder->pid());
+  }
   {
     fs::dds::Writer<fs::dds::FrameTypeSupport> writer(*participant, fs::dds::kFramesTopic);
     fs::dds::Writer<fs::idl::SpeedSamplePubSubType> speed_writer(*participant, fs::dds::kSpeedTopic);
@@ -671,12 +711,39 @@ int main(int argc, char** argv) {
     fs::dds::Reader<fs::idl::FlatnessProfilePubSubType> flatness_reader(*participant,
                                                                          fs::dds::kFlatnessProfilesTopic, 4096);
     fs::dds::Reader<fs::idl::HealthPubSubType> health_reader(*participant, fs::dds::kHealthTopic, 1024);
+    fs::dds::Writer<fs::idl::RecorderCommandPubSubType> command_out(*participant, fs::dds::kRecorderCommandTopic);
+    fs::dds::Reader<fs::idl::RecorderStatusPubSubType> status_in(*participant, fs::dds::kRecorderStatusTopic, 256);
+    // A command to the recorder, and its answer (the status naming its id).
+    std::uint64_t command_id = static_cast<std::uint64_t>(getpid()) << 32;
+    auto command = [&](fs::idl::RecorderAction action) -> std::optional<fs::idl::RecorderStatus> {
+      fs::idl::RecorderCommand cmd;
+      cmd.command_id(++command_id);
+      cmd.action(action);
+      cmd.name(action == fs::idl::RecorderAction::START_RECORDING ? "bench_chain" : "");
+      cmd.origin(kName);
+      command_out.write(cmd);
+      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+      while (std::chrono::steady_clock::now() < until) {
+        auto st = status_in.pop_for(std::chrono::milliseconds(50));
+        if (st && st->sample.command_id() == cmd.command_id()) return st->sample;
+      }
+      std::fprintf(stderr, "%s: the recorder did not answer command %llu:\n%s\n", kName,
+                   static_cast<unsigned long long>(cmd.command_id()), recorder->err().c_str());
+      return std::nullopt;
+    };
     // Zero copy needs a loan from the writer's pool; Fast DDS lends only for plain types.
     void* loaned = nullptr;
     const auto loan_rc = writer.get()->loan_sample(loaned);
     if (loan_rc == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) writer.get()->discard_loan(loaned);
 
-    if (!writer.wait_for_readers(1, std::chrono::seconds(60)) || !speed_writer.wait_for_readers(1, std::chrono::seconds(60)) ||
+    const std::size_t frame_readers = recorder ? 2 : 1;  // the extraction (and the recorder)
+    if (recorder && !command_out.wait_for_readers(1, std::chrono::seconds(60))) {
+      std::fprintf(stderr, "%s: the recorder did not appear on domain %d:\n%s\n", kName, opt.domain,
+                   recorder->err().c_str());
+      return 1;
+    }
+    if (!writer.wait_for_readers(frame_readers, std::chrono::seconds(60)) ||
+        !speed_writer.wait_for_readers(frame_readers, std::chrono::seconds(60)) ||
         !strip_reader.wait_for_writers(1, std::chrono::seconds(60)) ||
         !flatness_reader.wait_for_writers(1, std::chrono::seconds(60))) {
       std::fprintf(stderr, "%s: the services did not appear on domain %d:\n%s\n%s\n", kName, opt.domain,
@@ -756,8 +823,21 @@ int main(int argc, char** argv) {
     });
     std::this_thread::sleep_for(std::chrono::milliseconds(300));  // speed before the first frame
 
+    // The recording covers every frame of the run, the priming ones included.
+    std::optional<fs::idl::RecorderStatus> rec_started;
+    if (recorder) {
+      rec_started = command(fs::idl::RecorderAction::START_RECORDING);
+      if (!rec_started) return 1;
+      if (rec_started->state() != fs::idl::RecorderState::RECORDING) {
+        std::fprintf(stderr, "%s: the recorder refused to start: %s %s\n", kName, rec_started->message().c_str(),
+                     rec_started->last_error().c_str());
+        return 1;
+      }
+    }
     if (opt.minute_table) sampler.period = std::chrono::milliseconds(10000);
     sampler.start();
+    const double recorder_cpu_start = recorder ? cpu_seconds(recorder->pid()) : 0.0;
+    const std::int64_t recording_start_ns = fs::common::monotonic_ns();
     const json load_start = load_average();
     json shm_during, shm_integration;
     auto next = std::chrono::steady_clock::now() + std::chrono::milliseconds(50);
@@ -823,6 +903,42 @@ int main(int argc, char** argv) {
       }
     }
     const json load_end = load_average();
+    json recording = nullptr;
+    if (recorder) {
+      const double span_s = static_cast<double>(fs::common::monotonic_ns() - recording_start_ns) * 1e-9;
+      const double cpu_s = cpu_seconds(recorder->pid()) - recorder_cpu_start;
+      const auto stopped = command(fs::idl::RecorderAction::STOP_RECORDING);
+      if (!stopped) return 1;
+      const std::string file = stopped->file().to_string();
+      fs::testing::Process check({opt.bin_dir + "/flatsight", "recording", "check", file});
+      const int check_status = check.wait(120);
+      const std::uint64_t written = stopped->frames();  // of the file
+      const std::uint64_t dropped = stopped->dropped() - rec_started->dropped();
+      const std::uint64_t raw = stopped->frames_raw() - rec_started->frames_raw();
+      const std::uint64_t zlib = stopped->frames_zlib() - rec_started->frames_zlib();
+      recording = {
+          {"dir", opt.record_dir},
+          {"file", file},
+          {"workers", opt.recorder_workers},
+          {"frames_sent", total},
+          {"frames_written", written},
+          {"frames_dropped", dropped},
+          {"frames_missing", total > written + dropped ? total - written - dropped : 0},
+          {"frames_zlib", zlib},
+          {"frames_raw", raw},
+          {"raw_share", zlib + raw > 0 ? static_cast<double>(raw) / static_cast<double>(zlib + raw) : 0.0},
+          {"compression_ratio", stopped->compression_ratio()},
+          {"file_bytes", stopped->bytes()},
+          {"last_error", stopped->last_error().to_string()},
+          {"recorder_cpu_cores", span_s > 0 ? cpu_s / span_s : 0.0},
+          {"check_exit_status", check_status},
+          {"check_output", check.out() + check.err()},
+          {"goal", {{"frames_dropped_max", 0}, {"met", dropped == 0 && written == total && check_status == 0}}},
+      };
+      std::fprintf(stderr, "%s: recorder: %llu of %llu frames written, %llu dropped, %llu raw, check exit %d\n", kName,
+                   static_cast<unsigned long long>(written), static_cast<unsigned long long>(total),
+                   static_cast<unsigned long long>(dropped), static_cast<unsigned long long>(raw), check_status);
+    }
     sampler.finish();
     speeding.store(false);
     speed_thread.join();
@@ -938,6 +1054,7 @@ int main(int argc, char** argv) {
         {"load_average_start", load_start},
         {"load_average_end", load_end},
     };
+    if (recorder) report["recording"] = recording;
     if (opt.minute_table) {
       report["minutes"] = minutes;
       report["memory_warmup_s"] = opt.memory_warmup_s;
@@ -951,6 +1068,13 @@ int main(int argc, char** argv) {
   const int ext_status = extraction.wait(20);
   const int int_status = integration.wait(20);
   report["exit_status"] = {{"extraction", ext_status}, {"integration", int_status}};
+  int rec_status = 0;
+  if (recorder) {
+    recorder->signal(SIGTERM);
+    rec_status = recorder->wait(60);
+    report["exit_status"]["recorder"] = rec_status;
+    if (rec_status != 0) std::fprintf(stderr, "%s: recorder log:\n%s\n", kName, recorder->err().c_str());
+  }
   if (ext_status != 0) std::fprintf(stderr, "%s: extraction log:\n%s\n", kName, extraction.err().c_str());
   if (int_status != 0) std::fprintf(stderr, "%s: integration log:\n%s\n", kName, integration.err().c_str());
 
@@ -961,5 +1085,5 @@ int main(int argc, char** argv) {
     std::ofstream(opt.out) << text;
     std::fprintf(stderr, "%s: wrote %s\n", kName, opt.out.c_str());
   }
-  return ext_status == 0 && int_status == 0 ? 0 : 1;
+  return ext_status == 0 && int_status == 0 && rec_status == 0 ? 0 : 1;
 }

@@ -16,6 +16,7 @@
 #               (frames.roi_top/roi_height, chosen from the calibration by th_roi_rows)
 #   profiles    the extraction runs in "edge": only strip profiles (and speed) cross
 # TH_MAX_MESSAGE: the UDP datagram size instead of two_hosts.xml's 1472 (8972 for jumbo frames).
+# TH_BEFORE_SERVICES: a command two_hosts_start runs before it starts the services (unset: none).
 # TH_DISCOVERY: multicast (Fast DDS' simple discovery) or server (a discovery server, `fastdds
 # discovery`, in "control"; every participant a client of it, no multicast).
 #
@@ -215,6 +216,11 @@ two_hosts_start() {
     exec_server >"$TH_OUT/logs/discovery-server.log" 2>&1 &
     th_server=$!
     th_pids+=("$th_server")
+  fi
+  # TH_BEFORE_SERVICES: a command run here (after the discovery server, before the services), to
+  # start further peers (operator tools, a recorder) that must see the chain's first samples.
+  if [ -n "${TH_BEFORE_SERVICES:-}" ]; then
+    $TH_BEFORE_SERVICES || { th_log "$TH_BEFORE_SERVICES failed"; return 1; }
   fi
   th_spawn "$NETNS_CONTROL" "$TH_BIN/flatsight-integration" --config "$TH_SOURCE/deploy/config/integration.yaml" \
     --out "$TH_OUT/strips" --calibration "$TH_CAL/calibration.yaml" >"$TH_OUT/logs/integration.log" 2>&1 &

@@ -8,7 +8,12 @@
 #    every strip profile and speed sample delivered, flatness profiles out.
 # 2. The discovery server variant (fastdds discovery in "control", every participant its client, no
 #    multicast) with the extraction on the edge, and 5 % of the packets dropped on each side (nftables
-#    numgen): the reliable topics that cross (strip profiles, speed) lose nothing.
+#    numgen): every reliable topic crosses and loses nothing. Edge -> control: strip profiles and
+#    speed (the integration's counts against the extraction's and acquisition's), recorder commands
+#    (`flatsight record start/stop` run in "edge", a flatsight-recorder in "control" recording the
+#    strip profiles and speed: each command answered by a status carrying its command_id, the
+#    recording made and whole). Control -> edge: flatness profiles and strip events (the
+#    integration's own counts against `flatsight echo` subscribers in "edge", exactly equal).
 # 3. Frames cross again, as a region of interest of rows (the stripe's search band plus a margin,
 #    frames.roi_top/roi_height), and the link is cut for 5 s (veth down, up): the ROI frames give
 #    strip profiles (none refused), the frames lost are counted by the extraction and flagged in
@@ -24,6 +29,7 @@ source "$source_dir/deploy/lib/two_hosts.sh"
 fps=${TWO_HOSTS_FPS:-50}
 steps=" ${TWO_HOSTS_STEPS:-frames loss cut} "  # a subset, to run one step by hand
 failures=0
+peer_pids=()  # step 2's further peers (loss_peers)
 fail() { echo "FAIL: $*" >&2; failures=$((failures + 1)); }
 check_eq() {  # NAME GOT WANTED
   if [ -z "$2" ] || [ "$2" != "$3" ]; then fail "$1: got '${2}', expected '$3'"; else echo "ok: $1 = $2"; fi
@@ -38,6 +44,7 @@ if ! why=$(netns_check); then
 fi
 work=$(mktemp -d /tmp/flatsight-two-hosts-XXXXXX)
 cleanup() {
+  peers_stop
   two_hosts_kill
   netns_teardown
   if [ $failures -eq 0 ]; then rm -rf "$work"; else echo "logs kept in $work" >&2; fi
@@ -61,6 +68,40 @@ run() {  # NAME WAY DISCOVERY: prepares and starts a run in $work/NAME
   two_hosts_prepare && two_hosts_start
 }
 show() { sed 's/^/  /' "$TH_OUT/summary.txt"; }
+
+# Step 2's further peers: an operator's subscribers in "edge" for the flatness profiles and strip
+# events, a recorder in "control" (strip profiles and speed, commanded from "edge").
+loss_peers() {
+  mkdir -p "$TH_OUT/recordings"
+  cat >"$TH_OUT/recorder.yaml" <<REC
+recordings_dir: $TH_OUT/recordings
+topics: [flatsight/strip_profiles, flatsight/speed]
+min_free_mb: 64
+REC
+  th_spawn "$NETNS_EDGE" "$TH_BIN/flatsight" echo flatsight/flatness_profiles \
+    >"$TH_OUT/edge-flatness.jsonl" 2>"$TH_OUT/logs/echo-flatness.log" &
+  peer_pids+=($!)
+  th_spawn "$NETNS_EDGE" "$TH_BIN/flatsight" echo flatsight/strip_events \
+    >"$TH_OUT/edge-events.jsonl" 2>"$TH_OUT/logs/echo-events.log" &
+  peer_pids+=($!)
+  th_spawn "$NETNS_CONTROL" "$TH_BIN/flatsight-recorder" --config "$TH_OUT/recorder.yaml" \
+    >"$TH_OUT/logs/recorder.log" 2>&1 &
+  peer_pids+=($!)
+}
+peers_stop() {
+  local p
+  for p in "${peer_pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
+  for p in "${peer_pids[@]}"; do wait "$p" 2>/dev/null || true; done
+  peer_pids=()
+}
+json_field() {  # FILE KEY: a top-level value of the one JSON object in FILE (empty if absent)
+  /usr/bin/python3 -c 'import json, sys
+try:
+    v = json.load(open(sys.argv[1])).get(sys.argv[2], "")
+except (OSError, ValueError):
+    v = ""
+print(v)' "$1" "$2"
+}
 
 # 1. Frames cross, compressed.
 if [[ $steps != *" frames "* ]]; then
@@ -101,12 +142,28 @@ if [[ $steps != *" loss "* ]]; then
   :
 elif ! command -v nft >/dev/null; then
   echo "SKIP (step 2 only): nft not installed (Debian package nftables)"
-elif run loss profiles server; then
+elif TH_BEFORE_SERVICES=loss_peers run loss profiles server; then
   netns_loss 5 || fail "nftables refused the loss rule"
-  sleep 8
+  sleep 1
+  # The operator on the edge box commands the recorder on the control PC over the lossy link.
+  t0=$(date +%s.%N)
+  th_in "$NETNS_EDGE" "$TH_BIN/flatsight" record start --name loss --json --timeout 15 --origin test@edge \
+    >"$TH_OUT/record-start.json" 2>"$TH_OUT/logs/record-start.log"
+  start_rc=$?
+  t1=$(date +%s.%N)
+  sleep 4
+  t2=$(date +%s.%N)
+  th_in "$NETNS_EDGE" "$TH_BIN/flatsight" record stop --json --timeout 15 --origin test@edge \
+    >"$TH_OUT/record-stop.json" 2>"$TH_OUT/logs/record-stop.log"
+  stop_rc=$?
+  t3=$(date +%s.%N)
+  sleep 1
   dropped=$(netns_loss_dropped)
   netns_loss_off
   two_hosts_stop
+  # The integration has stopped: what it published has reached the edge's readers, or never will.
+  sleep 1
+  peers_stop
   show
   echo "  packets dropped by the loss rules: $dropped"
   check_gt "packets dropped by the 5 % loss" "$dropped" 0
@@ -114,12 +171,43 @@ elif run loss profiles server; then
   check_eq "strip profiles received at 5 % loss" "$(th_get strip_profiles_received)" "$(th_get strip_profiles_published)"
   check_eq "strip profiles dropped" "$(th_get strip_profiles_dropped)" 0
   check_eq "speed samples received at 5 % loss" "$(th_get speed_received)" "$(th_get speed_sent)"
-  check_gt "flatness profiles" "$(th_get flatness_profiles)" 0
+  # Flatness profiles and strip events cross back: the integration's counts against the edge's.
+  # The integration's own counts, from its log: its last words (profiles published) and a line per
+  # event it wrote (head in, tail out; a tail may be written as it stops, after its last report).
+  flat=$(sed -n 's/.*stopping (\([0-9]*\) profiles published.*/\1/p' "$TH_OUT/logs/integration.log")
+  events=$(grep -c -E '^strip .* (head in|tail out)' "$TH_OUT/logs/integration.log")
+  check_eq "flatness profiles in the integration's last report and at its stop" "$(th_get flatness_profiles)" "$flat"
+  check_gt "flatness profiles" "$flat" 0
+  check_gt "strip events" "$events" 0
+  check_eq "flatness profiles received in edge at 5 % loss" "$(grep -c '^{' "$TH_OUT/edge-flatness.jsonl")" "$flat"
+  check_eq "strip events received in edge at 5 % loss" "$(grep -c '^{' "$TH_OUT/edge-events.jsonl")" "$events"
+  # Each command answered by a status carrying its command_id (flatsight record exits 1 otherwise).
+  check_eq "record start answered (exit status)" "$start_rc" 0
+  check_eq "record stop answered (exit status)" "$stop_rc" 0
+  awk -v a="$t0" -v b="$t1" -v c="$t2" -v d="$t3" \
+    'BEGIN{printf "  record start answered in %.1f s, record stop in %.1f s (a new participant each)\n", b - a, d - c}'
+  id_start=$(json_field "$TH_OUT/record-start.json" command_id)
+  id_stop=$(json_field "$TH_OUT/record-stop.json" command_id)
+  check_gt "command_id of the status answering start" "${id_start:-0}" 0
+  check_gt "command_id of the status answering stop" "${id_stop:-0}" 0
+  [ "$id_start" != "$id_stop" ] || fail "start and stop answered with the same command_id '$id_start'"
+  check_eq "recorder state after start" "$(json_field "$TH_OUT/record-start.json" state)" RECORDING
+  check_eq "recorder state after stop" "$(json_field "$TH_OUT/record-stop.json" state)" IDLE
+  file=$(json_field "$TH_OUT/record-stop.json" file)
+  messages=$(json_field "$TH_OUT/record-stop.json" messages)
+  check_gt "messages recorded (strip profiles and speed from the edge)" "$messages" $((fps * 2))
+  if [ -n "$file" ] && [ -f "$file" ] && [ "$(dirname "$file")" = "$TH_OUT/recordings" ] &&
+    "$TH_BIN/flatsight" recording check "$file" >"$TH_OUT/logs/recording-check.log" 2>&1; then
+    echo "ok: recording $file made and whole"
+  else
+    fail "recording '$file' missing or damaged in $TH_OUT/recordings (see $TH_OUT/logs/recording-check.log)"
+  fi
   grep -q "discovery server" "$work/loss/logs/discovery-server.log" 2>/dev/null ||
     grep -qi "server" "$work/loss/logs/discovery-server.log" || fail "the discovery server did not run"
 else
   fail "the loss run did not start"
   two_hosts_kill
+  peers_stop
 fi
 
 # 3. A 5 s cut with frames crossing as rows of interest.

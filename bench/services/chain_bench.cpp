@@ -909,11 +909,16 @@ int main(int argc, char** argv) {
       const double cpu_s = cpu_seconds(recorder->pid()) - recorder_cpu_start;
       const auto stopped = command(fs::idl::RecorderAction::STOP_RECORDING);
       if (!stopped) return 1;
+      // The drops of the recorder's DDS readers are folded into its count on its next loop turn:
+      // asked again a second later.
+      std::this_thread::sleep_for(std::chrono::seconds(1));
+      const auto queried = command(fs::idl::RecorderAction::QUERY);
+      if (!queried) return 1;
       const std::string file = stopped->file().to_string();
       fs::testing::Process check({opt.bin_dir + "/flatsight", "recording", "check", file});
       const int check_status = check.wait(120);
       const std::uint64_t written = stopped->frames();  // of the file
-      const std::uint64_t dropped = stopped->dropped() - rec_started->dropped();
+      const std::uint64_t dropped = queried->dropped() - rec_started->dropped();
       const std::uint64_t raw = stopped->frames_raw() - rec_started->frames_raw();
       const std::uint64_t zlib = stopped->frames_zlib() - rec_started->frames_zlib();
       recording = {

@@ -61,6 +61,7 @@ using fs::bench::counter;
 using fs::bench::load_average;
 using fs::bench::percentiles;
 using fs::bench::read_text;
+using fs::bench::shm_mappings;
 using nlohmann::json;
 
 constexpr const char* kName = "bench_chain";
@@ -138,22 +139,6 @@ Memory memory_of(int pid) {
 
 // The shared-memory files a process has mapped: Fast DDS data-sharing pools (fast_datasharing_*,
 // one per data-sharing writer) and SHM transport segments (fastrtps_*).
-json shm_mappings(int pid) {
-  std::map<std::string, std::uint64_t> mapped;
-  std::istringstream maps(read_text("/proc/" + std::to_string(pid) + "/maps"));
-  std::string line;
-  while (std::getline(maps, line)) {
-    const auto at = line.find("/dev/shm/");
-    if (at == std::string::npos) continue;
-    unsigned long long begin = 0, end = 0;
-    if (std::sscanf(line.c_str(), "%llx-%llx", &begin, &end) != 2) continue;
-    mapped[line.substr(at + 9)] += end - begin;
-  }
-  json out = json::array();
-  for (const auto& [name, bytes] : mapped) out.push_back({{"file", name}, {"mapped_bytes", bytes}});
-  return out;
-}
-
 const char* return_code_name(const eprosima::fastrtps::types::ReturnCode_t& rc) {
   using RC = eprosima::fastrtps::types::ReturnCode_t;
   if (rc == RC::RETCODE_OK) return "OK";

@@ -50,6 +50,7 @@ using fs::bench::counter;
 using fs::bench::load_average;
 using fs::bench::percentiles;
 using fs::bench::read_text;
+using fs::bench::shm_mappings;
 using nlohmann::json;
 
 struct Options {
@@ -129,22 +130,6 @@ double memcpy_frame_us(const std::vector<fs::idl::Frame>& frames) {
 
 // The shared-memory files the service process has mapped: Fast DDS data-sharing pools
 // (fast_datasharing_*, one per data-sharing writer) and SHM transport segments (fastrtps_*).
-json shm_mappings(int pid) {
-  std::map<std::string, std::uint64_t> mapped;
-  std::istringstream maps(read_text("/proc/" + std::to_string(pid) + "/maps"));
-  std::string line;
-  while (std::getline(maps, line)) {
-    const auto at = line.find("/dev/shm/");
-    if (at == std::string::npos) continue;
-    unsigned long long begin = 0, end = 0;
-    if (std::sscanf(line.c_str(), "%llx-%llx", &begin, &end) != 2) continue;
-    mapped[line.substr(at + 9)] += end - begin;
-  }
-  json out = json::array();
-  for (const auto& [name, bytes] : mapped) out.push_back({{"file", name}, {"mapped_bytes", bytes}});
-  return out;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {

@@ -10,6 +10,7 @@
 #include <cstring>
 #include <cstdint>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -62,6 +63,24 @@ inline bool set_fifo_priority(int priority, const char* bench) {
   if (sched_setscheduler(0, SCHED_FIFO, &param) == 0) return true;
   std::fprintf(stderr, "%s: --rt-priority %d: SCHED_FIFO refused (%s)\n", bench, priority, std::strerror(errno));
   return false;
+}
+
+/// The Fast DDS shared-memory files (data sharing pools, SHM transport segments) that process
+/// `pid` has mapped, with the bytes mapped of each, from /proc/<pid>/maps.
+inline nlohmann::json shm_mappings(int pid) {
+  std::map<std::string, std::uint64_t> mapped;
+  std::istringstream maps(read_text("/proc/" + std::to_string(pid) + "/maps"));
+  std::string line;
+  while (std::getline(maps, line)) {
+    const auto at = line.find("/dev/shm/");
+    if (at == std::string::npos) continue;
+    unsigned long long begin = 0, end = 0;
+    if (std::sscanf(line.c_str(), "%llx-%llx", &begin, &end) != 2) continue;
+    mapped[line.substr(at + 9)] += end - begin;
+  }
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& [name, bytes] : mapped) out.push_back({{"file", name}, {"mapped_bytes", bytes}});
+  return out;
 }
 
 }  // namespace flatsight::bench

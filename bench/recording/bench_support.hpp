@@ -1,6 +1,6 @@
 #pragma once
-// What the recorder benches share: emulator frames rendered once, the load average and a
-// process's CPU time from /proc.
+// What the recorder benches share: emulator frames rendered once (and, from ../common, what
+// /proc tells of the machine and of the recorder).
 #include <unistd.h>
 
 #include <cstdio>
@@ -16,39 +16,9 @@
 
 #include "flatsight/sim/emulator.hpp"
 #include "flatsight/sim/scenario.hpp"
+#include "../common/proc_stats.hpp"
 
 namespace flatsight::bench {
-
-inline std::string read_text(const std::string& path) {
-  std::ifstream in(path);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-}
-
-/// The 1, 5 and 15 minute load averages.
-inline nlohmann::json load_average() {
-  double a = 0, b = 0, c = 0;
-  if (std::sscanf(read_text("/proc/loadavg").c_str(), "%lf %lf %lf", &a, &b, &c) != 3) return nullptr;
-  return {a, b, c};
-}
-
-/// CPU seconds (user + system) of process `pid` so far; 0 when it cannot be read.
-inline double cpu_seconds(int pid) {
-  const std::string stat = read_text("/proc/" + std::to_string(pid) + "/stat");
-  const auto close = stat.rfind(')');
-  if (close == std::string::npos) return 0.0;
-  std::vector<std::string> fields;
-  std::string field;
-  for (std::size_t i = close + 2; i < stat.size(); ++i) {
-    if (stat[i] == ' ') {
-      fields.push_back(field);
-      field.clear();
-    } else {
-      field += stat[i];
-    }
-  }
-  if (fields.size() < 13) return 0.0;
-  return (std::stod(fields[11]) + std::stod(fields[12])) / static_cast<double>(sysconf(_SC_CLK_TCK));
-}
 
 /// `count` distinct RAW frames of `scenario` with the strip in view (MONO8, as the camera gives
 /// them); exits with status 2 naming the file when the scenario cannot be loaded.

@@ -42,6 +42,7 @@
 #include <flatsight/idl/SpeedSamplePubSubTypes.h>
 #include <flatsight/idl/StripProfilePubSubTypes.h>
 
+#include "extraction_site.hpp"
 #include "service_bench_support.hpp"
 #include "flatsight/acquisition/frame_mapping.hpp"
 #include "flatsight/common/clock.hpp"
@@ -58,6 +59,9 @@ namespace {
 
 namespace fs = flatsight;
 using fs::bench::counter;
+using fs::bench::cpu_seconds;
+using fs::bench::Memory;
+using fs::bench::memory_of;
 using fs::bench::load_average;
 using fs::bench::percentiles;
 using fs::bench::read_text;
@@ -92,7 +96,7 @@ struct Options {
   int recorder_workers = 2;
 };
 
-// ---- the machine: CPU time and memory of a process ----
+// ---- the measuring threads ----
 
 // The measuring threads (collector, sampler) are no part of a deployment: they run at normal
 // priority even under --rt-priority, so that they never delay the chain.
@@ -102,43 +106,7 @@ void normal_scheduling() {
   sched_setscheduler(0, SCHED_OTHER, &param);
 }
 
-double clock_ticks() { return static_cast<double>(sysconf(_SC_CLK_TCK)); }
-
-// utime + stime of a process, s (fields 14 and 15 of /proc/<pid>/stat); -1 when it is gone.
-double cpu_seconds(int pid) {
-  const std::string stat = read_text("/proc/" + std::to_string(pid) + "/stat");
-  const auto close = stat.rfind(')');
-  if (close == std::string::npos) return -1.0;
-  std::istringstream in(stat.substr(close + 2));
-  std::string field;
-  unsigned long long utime = 0, stime = 0;
-  for (int i = 3; i <= 15 && in >> field; ++i) {
-    if (i == 14) utime = std::stoull(field);
-    if (i == 15) stime = std::stoull(field);
-  }
-  return static_cast<double>(utime + stime) / clock_ticks();
-}
-
-struct Memory {
-  double rss_kb = 0;
-  double pss_kb = 0;
-};
-
-// Rss and Pss of a process from /proc/<pid>/smaps_rollup (kB).
-Memory memory_of(int pid) {
-  Memory m;
-  std::istringstream in(read_text("/proc/" + std::to_string(pid) + "/smaps_rollup"));
-  std::string line;
-  while (std::getline(in, line)) {
-    double v = 0;
-    if (std::sscanf(line.c_str(), "Rss: %lf kB", &v) == 1) m.rss_kb = v;
-    if (std::sscanf(line.c_str(), "Pss: %lf kB", &v) == 1) m.pss_kb = v;
-  }
-  return m;
-}
-
-// The shared-memory files a process has mapped: Fast DDS data-sharing pools (fast_datasharing_*,
-// one per data-sharing writer) and SHM transport segments (fastrtps_*).
+// The name of a Fast DDS return code, for the JSON (what loan_sample answered).
 const char* return_code_name(const eprosima::fastrtps::types::ReturnCode_t& rc) {
   using RC = eprosima::fastrtps::types::ReturnCode_t;
   if (rc == RC::RETCODE_OK) return "OK";
@@ -149,26 +117,6 @@ const char* return_code_name(const eprosima::fastrtps::types::ReturnCode_t& rc) 
 }
 
 // ---- the site set-up and the frames ----
-
-bool write_configs(const Options& opt, const fs::sim::StripEmulator& emu, const std::string& dir,
-                   std::string* error) {
-  fs::geometry::CalibrationData data;
-  data.model = emu.camera();
-  data.has_laser_plane = true;
-  data.date_utc = fs::geometry::utc_now_iso8601();
-  data.source = std::string(kName) + " --scenario " + opt.scenario;
-  fs::geometry::write_calibration(dir + "/calibration.yaml", data);
-  const auto fit = fs::pipeline::characterise_roll_path(emu.scenario(), emu.seed(), {});
-  if (!fit.ok) {
-    *error = "roll-path characterisation: " + fit.message;
-    return false;
-  }
-  std::ofstream(dir + "/stripe.yaml") << fs::stripe::roll_path_to_yaml(fit.roll_path);
-  std::ofstream(dir + "/extraction.yaml") << "calibration: " << dir << "/calibration.yaml\n"
-                                          << "stripe_params: " << dir << "/stripe.yaml\n"
-                                          << "queue_depth: " << opt.queue_depth << "\n";
-  return true;
-}
 
 struct Frames {
   std::vector<fs::idl::Frame> strip;  // the strip under the laser, render_rate_hz apart
@@ -599,7 +547,8 @@ int main(int argc, char** argv) {
   std::filesystem::create_directories(opt.work_dir + "/strips");
   std::string error;
   std::fprintf(stderr, "%s: configuring the services in %s\n", kName, opt.work_dir.c_str());
-  if (!write_configs(opt, emu, opt.work_dir, &error)) {
+  if (!fs::bench::write_extraction_site(emu, std::string(kName) + " --scenario " + opt.scenario, opt.queue_depth,
+                                       opt.work_dir, &error)) {
     std::fprintf(stderr, "%s: %s\n", kName, error.c_str());
     return 1;
   }

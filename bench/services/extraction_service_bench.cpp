@@ -31,6 +31,7 @@
 #include <flatsight/idl/HealthPubSubTypes.h>
 #include <flatsight/idl/StripProfilePubSubTypes.h>
 
+#include "extraction_site.hpp"
 #include "service_bench_support.hpp"
 #include "flatsight/acquisition/frame_mapping.hpp"
 #include "flatsight/common/clock.hpp"
@@ -71,28 +72,6 @@ struct Options {
 
 std::vector<std::uint64_t> first_of(const std::vector<std::uint64_t>& v, std::size_t n) {
   return {v.begin(), v.begin() + static_cast<std::ptrdiff_t>(std::min(v.size(), n))};
-}
-
-// The site set-up of the emulated installation, as deploy/demo does it with `flatsight simulate`
-// and `flatsight chain`: the true calibration and the roll-path characterisation.
-bool write_service_config(const Options& opt, const fs::sim::StripEmulator& emu, const std::string& dir,
-                          std::string* error) {
-  fs::geometry::CalibrationData data;
-  data.model = emu.camera();
-  data.has_laser_plane = true;
-  data.date_utc = fs::geometry::utc_now_iso8601();
-  data.source = "bench_extraction_service --scenario " + opt.scenario;
-  fs::geometry::write_calibration(dir + "/calibration.yaml", data);
-  const auto fit = fs::pipeline::characterise_roll_path(emu.scenario(), emu.seed(), {});
-  if (!fit.ok) {
-    *error = "roll-path characterisation: " + fit.message;
-    return false;
-  }
-  std::ofstream(dir + "/stripe.yaml") << fs::stripe::roll_path_to_yaml(fit.roll_path);
-  std::ofstream(dir + "/extraction.yaml") << "calibration: " << dir << "/calibration.yaml\n"
-                                          << "stripe_params: " << dir << "/stripe.yaml\n"
-                                          << "queue_depth: " << opt.queue_depth << "\n";
-  return true;
 }
 
 // Frames of the strip under the laser, spaced as the camera would take them at the bench rate.
@@ -190,7 +169,8 @@ int main(int argc, char** argv) {
   std::filesystem::create_directories(opt.work_dir);
   std::string error;
   std::fprintf(stderr, "bench_extraction_service: configuring the service in %s\n", opt.work_dir.c_str());
-  if (!write_service_config(opt, emu, opt.work_dir, &error)) {
+  if (!fs::bench::write_extraction_site(emu, "bench_extraction_service --scenario " + opt.scenario, opt.queue_depth,
+                                       opt.work_dir, &error)) {
     std::fprintf(stderr, "bench_extraction_service: %s\n", error.c_str());
     return 1;
   }

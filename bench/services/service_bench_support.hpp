@@ -20,22 +20,9 @@
 #include <flatsight/idl/Health.h>
 
 #include "flatsight/common/latency_stats.hpp"
+#include "../common/proc_stats.hpp"
 
 namespace flatsight::bench {
-
-inline std::string read_text(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-/// /proc/loadavg's 1, 5 and 15 minute load averages.
-inline nlohmann::json load_average() {
-  double a = 0, b = 0, c = 0;
-  std::istringstream(read_text("/proc/loadavg")) >> a >> b >> c;
-  return nlohmann::json::array({a, b, c});
-}
 
 /// The health counter `name` of a report, 0 when absent.
 inline std::uint64_t counter(const idl::Health& h, const std::string& name) {
@@ -63,24 +50,6 @@ inline bool set_fifo_priority(int priority, const char* bench) {
   if (sched_setscheduler(0, SCHED_FIFO, &param) == 0) return true;
   std::fprintf(stderr, "%s: --rt-priority %d: SCHED_FIFO refused (%s)\n", bench, priority, std::strerror(errno));
   return false;
-}
-
-/// The Fast DDS shared-memory files (data sharing pools, SHM transport segments) that process
-/// `pid` has mapped, with the bytes mapped of each, from /proc/<pid>/maps.
-inline nlohmann::json shm_mappings(int pid) {
-  std::map<std::string, std::uint64_t> mapped;
-  std::istringstream maps(read_text("/proc/" + std::to_string(pid) + "/maps"));
-  std::string line;
-  while (std::getline(maps, line)) {
-    const auto at = line.find("/dev/shm/");
-    if (at == std::string::npos) continue;
-    unsigned long long begin = 0, end = 0;
-    if (std::sscanf(line.c_str(), "%llx-%llx", &begin, &end) != 2) continue;
-    mapped[line.substr(at + 9)] += end - begin;
-  }
-  nlohmann::json out = nlohmann::json::array();
-  for (const auto& [name, bytes] : mapped) out.push_back({{"file", name}, {"mapped_bytes", bytes}});
-  return out;
 }
 
 }  // namespace flatsight::bench

@@ -114,13 +114,14 @@ ACQ
   if [ "$TH_DISCOVERY" = multicast ]; then
     cp "$xml" "$TH_OUT/dds.xml"
   else
-    # The client profile made the default, with the server's address in place of the placeholder.
+    # A copy of two_hosts.xml whose default profile is the discovery server's client, with the
+    # control namespace's address in place of the 127.0.0.1 the file ships for a server on this host.
     sed -e 's/profile_name="flatsight_two_hosts" is_default_profile="true"/profile_name="flatsight_two_hosts"/' \
         -e 's/profile_name="flatsight_two_hosts_client"/profile_name="flatsight_two_hosts_client" is_default_profile="true"/' \
         -e "s|<address>127.0.0.1</address>|<address>$NETNS_CONTROL_IP</address>|" "$xml" >"$TH_OUT/dds.xml"
     grep -q "flatsight_two_hosts_client\" is_default_profile=\"true\"" "$TH_OUT/dds.xml" &&
       grep -q "<address>$NETNS_CONTROL_IP</address>" "$TH_OUT/dds.xml" ||
-      { th_log "$xml: the client profile or its placeholder address 127.0.0.1 was not found"; return 1; }
+      { th_log "$xml: no profile flatsight_two_hosts_client with a server at 127.0.0.1 to point at $NETNS_CONTROL_IP"; return 1; }
   fi
 }
 

@@ -46,6 +46,22 @@ bool copy_rows(const std::uint8_t* data, std::size_t src_step, int width, int he
   return true;
 }
 
+/// Every field of `from` but its pixels, into `to` (a frame re-encoded or cut keeps them all).
+void copy_all_but_pixels(const idl::Frame& from, idl::Frame& to) {
+  to.seq(from.seq());
+  to.stamp_ns(from.stamp_ns());
+  to.width(from.width());
+  to.height(from.height());
+  to.step(from.step());
+  to.bits_per_pixel(from.bits_per_pixel());
+  to.pixel_format(from.pixel_format());
+  to.encoding(from.encoding());
+  to.exposure_us(from.exposure_us());
+  to.rate_hz(from.rate_hz());
+  to.source(from.source());
+  to.row_offset(from.row_offset());
+}
+
 }  // namespace
 
 bool mat_to_frame(const cv::Mat& image, int bits_per_pixel, idl::Frame& frame, std::string* error) {
@@ -142,18 +158,8 @@ bool encode_frame_zlib(const idl::Frame& raw, int level, idl::Frame& out) {
   if (!recording::encode_zlib(raw.pixels(), out.pixels(), level)) return false;
   // A stream longer than the bound (noise does not compress) cannot be sent: the raw frame goes.
   if (out.pixels().size() > idl::FRAME_MAX_BYTES) return false;
-  out.seq(raw.seq());
-  out.stamp_ns(raw.stamp_ns());
-  out.width(raw.width());
-  out.height(raw.height());
-  out.step(raw.step());
-  out.bits_per_pixel(raw.bits_per_pixel());
-  out.pixel_format(raw.pixel_format());
+  copy_all_but_pixels(raw, out);
   out.encoding(idl::FrameEncoding::ZLIB);
-  out.exposure_us(raw.exposure_us());
-  out.rate_hz(raw.rate_hz());
-  out.source(raw.source());
-  out.row_offset(raw.row_offset());
   return true;
 }
 
@@ -173,17 +179,8 @@ bool crop_frame_rows(const idl::Frame& raw, std::uint32_t top, std::uint32_t hei
   const std::size_t size = static_cast<std::size_t>(raw.step()) * height;
   out.pixels().assign(raw.pixels().begin() + static_cast<std::ptrdiff_t>(begin),
                       raw.pixels().begin() + static_cast<std::ptrdiff_t>(begin + size));
-  out.seq(raw.seq());
-  out.stamp_ns(raw.stamp_ns());
-  out.width(raw.width());
+  copy_all_but_pixels(raw, out);
   out.height(height);
-  out.step(raw.step());
-  out.bits_per_pixel(raw.bits_per_pixel());
-  out.pixel_format(raw.pixel_format());
-  out.encoding(idl::FrameEncoding::RAW);
-  out.exposure_us(raw.exposure_us());
-  out.rate_hz(raw.rate_hz());
-  out.source(raw.source());
   out.row_offset(raw.row_offset() + top);
   return true;
 }

@@ -93,11 +93,11 @@ FrameDefect decode_frame(const idl::Frame& frame, int expected_width, int expect
     // its rows move down in place (memmove) before the rows around them are cleared.
     const std::size_t full = step * static_cast<std::size_t>(expected_height);
     const std::size_t at = step * frame.row_offset();
-    if (data == storage.data()) {
-      storage.resize(full);
+    const bool inflated = data == storage.data();
+    storage.resize(full);
+    if (inflated) {
       std::memmove(storage.data() + at, storage.data(), needed);
     } else {
-      storage.resize(full);
       std::memcpy(storage.data() + at, data, needed);
     }
     std::memset(storage.data(), 0, at);

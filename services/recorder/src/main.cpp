@@ -62,30 +62,6 @@ std::int64_t stamp_of(const T& sample) {
   }
 }
 
-/// Serialises `sample` as Fast DDS does (encapsulation header first) straight into `out`, whose
-/// storage is reused: no payload of its own to allocate, zero and copy out of.
-template <typename PubSubT>
-bool serialize_into(PubSubT& type, const typename PubSubT::type& sample, std::vector<std::uint8_t>& out) {
-  auto* data = const_cast<typename PubSubT::type*>(&sample);
-  const std::uint32_t size = type.getSerializedSizeProvider(data)();
-  if (out.size() < size) out.resize(size);
-  eprosima::fastrtps::rtps::SerializedPayload_t payload;
-  payload.data = out.data();
-  payload.max_size = size;
-  bool ok = false;
-  try {
-    ok = type.serialize(data, &payload);
-  } catch (...) {
-    ok = false;
-  }
-  const std::uint32_t length = payload.length;
-  payload.data = nullptr;  // out's storage: not the payload's to free
-  payload.max_size = 0;
-  if (!ok || length > size) return false;
-  out.resize(length);
-  return true;
-}
-
 template <typename PubSubT>
 class TopicFeed : public Feed {
  public:
@@ -110,7 +86,7 @@ class TopicFeed : public Feed {
       if (recorder_.wants(topic_)) {
         std::vector<std::uint8_t> cdr;
         if constexpr (std::is_same_v<PubSubT, fs::dds::FrameTypeSupport>) cdr = recorder_.take_buffer();
-        if (serialize_into(type_, item->sample, cdr)) {
+        if (fs::dds::to_cdr(type_, item->sample, cdr)) {
           // log time: the receive time on the wall clock (the reader stamped it on the monotonic one).
           const std::int64_t log_ns = fs::common::wall_clock_ns() - (fs::common::monotonic_ns() - item->received_ns);
           recorder_.submit(topic_, std::move(cdr), log_ns, stamp_of(item->sample));

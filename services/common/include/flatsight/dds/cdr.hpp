@@ -12,20 +12,36 @@
 
 namespace flatsight::dds {
 
-/// Serialises `sample` with `PubSubT` into `out`. False if Fast DDS refused (e.g. a bound exceeded).
+/// Serialises `sample` with `type` straight into `out` (resized to the bytes written; its storage
+/// is reused, no payload of its own is allocated and copied out of). False if Fast DDS refused
+/// (e.g. a bound exceeded).
+template <typename PubSubT>
+bool to_cdr(PubSubT& type, const typename PubSubT::type& sample, std::vector<std::uint8_t>& out) {
+  auto* data = const_cast<typename PubSubT::type*>(&sample);
+  const std::uint32_t size = type.getSerializedSizeProvider(data)();
+  if (out.size() < size) out.resize(size);
+  eprosima::fastrtps::rtps::SerializedPayload_t payload;
+  payload.data = out.data();
+  payload.max_size = size;
+  bool ok = false;
+  try {
+    ok = type.serialize(data, &payload);
+  } catch (...) {
+    ok = false;
+  }
+  const std::uint32_t length = payload.length;
+  payload.data = nullptr;  // out's storage: not the payload's to free
+  payload.max_size = 0;
+  if (!ok || length > size) return false;
+  out.resize(length);
+  return true;
+}
+
+/// The same with a type support of its own.
 template <typename PubSubT>
 bool to_cdr(const typename PubSubT::type& sample, std::vector<std::uint8_t>& out) {
   PubSubT type;
-  auto* data = const_cast<typename PubSubT::type*>(&sample);
-  const std::uint32_t size = type.getSerializedSizeProvider(data)();
-  eprosima::fastrtps::rtps::SerializedPayload_t payload(size);
-  try {
-    if (!type.serialize(data, &payload)) return false;
-  } catch (...) {
-    return false;
-  }
-  out.assign(payload.data, payload.data + payload.length);
-  return true;
+  return to_cdr(type, sample, out);
 }
 
 /// Deserialises CDR `bytes` (encapsulation header first) into `sample` with `PubSubT`. False on

@@ -102,8 +102,9 @@ class StripIntegrator {
   /// Times the frames came numbered again from below and more than kClockJumpNs back in time: a
   /// frame source on a new clock. The strip under way ended there; the next is joined under way.
   std::uint64_t clock_resets() const { return clock_resets_; }
-  /// A frame or speed stamp this far behind the previous one is a new clock, ns.
-  static constexpr std::int64_t kClockJumpNs = 1'000'000'000;
+  /// A frame or speed stamp this far behind the previous one is a new clock, ns: the flatness
+  /// integrator's threshold for speed samples, so that both layers agree on what a new clock is.
+  static constexpr std::int64_t kClockJumpNs = flatness::FlatnessIntegrator::kSpeedClockJumpNs;
   /// True while the strip being measured is such a strip.
   bool head_missed() const { return active_ && head_missed_; }
   const flatness::FlatnessIntegrator& integrator() const { return integrator_; }

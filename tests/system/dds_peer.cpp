@@ -1,12 +1,16 @@
 // dds_peer: a DDS participant in a process of its own, for the multi-process tests.
-//   dds_peer publish TYPE [--count N]   publishes N deterministic samples of TYPE on its topic
+//   dds_peer publish TYPE [--count N] [--timeout S]
+//                                       publishes N deterministic samples of TYPE on its topic once
+//                                       a reader matched; 3 if none did within S seconds (default 30)
 //   dds_peer expect TYPE [--count N] [--timeout S]
 //                                       exits 0 once N samples equal to the deterministic ones
 //                                       arrived intact, 1 on a mismatch, 3 on timeout (S seconds,
 //                                       default 30); prints how many arrived
+//   4 when the writer or reader cannot be created (e.g. the permissions refuse it)
 // TYPE: Frame SpeedSample StripProfile FlatnessProfile StripEvent StripData RecorderCommand RecorderStatus Health
 #include <cstdio>
 #include <cstring>
+#include <exception>
 #include <string>
 #include <thread>
 
@@ -20,9 +24,9 @@ namespace fsdds = flatsight::dds;
 namespace {
 
 template <typename PubSubT>
-int publish(fsdds::Participant& participant, const std::string& topic, int count) {
+int publish(fsdds::Participant& participant, const std::string& topic, int count, int timeout_s) {
   fsdds::Writer<PubSubT> writer(participant, topic);
-  if (!writer.wait_for_readers(1, std::chrono::seconds(20))) {
+  if (!writer.wait_for_readers(1, std::chrono::seconds(timeout_s))) {
     std::fprintf(stderr, "dds_peer: no reader matched on %s\n", topic.c_str());
     return 3;
   }
@@ -60,11 +64,18 @@ int expect(fsdds::Participant& participant, const std::string& topic, int count,
   return good >= count ? 0 : 3;
 }
 
+// A writer or reader the permissions refuse throws; the peer says so and exits 4 with its
+// participant closed, as a service does, instead of aborting with the participant still announced.
 template <typename PubSubT>
 int run(fsdds::Participant& p, const std::string& mode, const std::string& topic, int count,
         int timeout_s) {
-  return mode == "publish" ? publish<PubSubT>(p, topic, count)
-                           : expect<PubSubT>(p, topic, count, timeout_s);
+  try {
+    return mode == "publish" ? publish<PubSubT>(p, topic, count, timeout_s)
+                             : expect<PubSubT>(p, topic, count, timeout_s);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "dds_peer: %s\n", e.what());
+    return 4;
+  }
 }
 
 }  // namespace

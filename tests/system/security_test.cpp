@@ -130,16 +130,22 @@ TEST_CASE("an operator reads the profiles; no identity or another site's identit
 }
 
 TEST_CASE("an operator cannot command the recorder; an engineer can", "[system][security]") {
-  Process recorder = peer("expect", "RecorderCommand", identity("plant-a", "recorder"), 25);
+  // The recorder waits for as long as both writers may take: each secured participant's
+  // authentication and the operator's refusal take seconds each on a loaded machine (CI once
+  // spent more than 25 s before the engineer had matched).
+  Process recorder = peer("expect", "RecorderCommand", identity("plant-a", "recorder"), 120);
   std::this_thread::sleep_for(std::chrono::seconds(1));
   Process operator_writer = peer("publish", "RecorderCommand", identity("plant-a", "operator"));
   const int refused = operator_writer.wait(30);
   CHECK(refused != 0);
   CHECK(operator_writer.err().find("cannot create DDS writer on flatsight/recorder/command") != std::string::npos);
   // Nothing reached the recorder from the operator; an engineer's commands do.
-  Process engineer = peer("publish", "RecorderCommand", identity("plant-a", "engineer"));
-  CHECK(engineer.wait(60) == 0);
-  CHECK(recorder.wait(40) == 0);
+  Process engineer = peer("publish", "RecorderCommand", identity("plant-a", "engineer"), 60);
+  const int engineer_rc = engineer.wait(90);
+  const int recorder_rc = recorder.wait(60);
+  INFO("engineer: " << engineer.err() << "\nrecorder: " << recorder.err());
+  CHECK(engineer_rc == 0);
+  CHECK(recorder_rc == 0);
   CHECK(recorder.out() == "3\n");
 }
 

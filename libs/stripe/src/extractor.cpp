@@ -345,6 +345,8 @@ class Run {
     const double white = p.white_level > 0 ? p.white_level
                                            : static_cast<double>(std::numeric_limits<T>::max());
     cfg_ = PeakConfig::from(p, white);
+    cfg_global_ = cfg_;
+    cfg_global_.want_width = p.roll_path.has_value() && p.thin_line_sigma_px > 0.0;
   }
 
   void operator()() {
@@ -561,6 +563,9 @@ class Run {
   // half as bright as the first) is ambiguous: its candidates are kept for the tracking stage
   // but do not start a spline. Only columns with one candidate feed the linking.
   [[nodiscard]] bool two_candidates() const { return p_.roll_path.has_value(); }
+  [[nodiscard]] bool thin(const Peak& pk) const {
+    return cfg_global_.want_width && pk.width_sq < p_.thin_line_sigma_px * p_.thin_line_sigma_px;
+  }
   [[nodiscard]] double pixel(int r, int c) const { return static_cast<double>(img_.template ptr<T>(r)[c]); }
 
   template <typename M>
@@ -608,12 +613,16 @@ class Run {
       ++d.columns_searched;
       const int a = ws_.arg[c];
       const double raw = pixel(a, c);
-      const Peak pk = detail::evaluate_peak<T>(img_, c, a, raw, cfg_, d.pixels_read);
+      const Peak pk = detail::evaluate_peak<T>(img_, c, a, raw, cfg_global_, d.pixels_read);
       ws_.raw1[c] = static_cast<float>(raw);
       ws_.bg1[c] = static_cast<float>(raw - pk.contrast);
       const int centre = pk.significant ? static_cast<int>(std::lround(pk.row)) : a + pk.half_plateau;
       const int half = w + 1 + pk.half_plateau;
       if (pk.significant) ws_.cand1[c] = pk.row;
+      if (pk.significant && thin(pk)) {
+        ws_.cand1[c] = kNaN;
+        ws_.raw1[c] = -1.0F;  // marks a thin first peak; its brightness says nothing of the second
+      }
       ws_.ex_lo[c] = static_cast<std::uint16_t>(std::max<int>(ws_.top[c], centre - half));
       ws_.ex_hi[c] = static_cast<std::uint16_t>(std::min<int>(ws_.bottom[c], centre + half));
     }
@@ -639,10 +648,20 @@ class Run {
         const bool flank = (a2 == ws_.ex_lo[c] - 1 && pixel(a2 + 1, c) >= raw2) ||
                            (a2 == ws_.ex_hi[c] + 1 && pixel(a2 - 1, c) >= raw2);
         if (!flank && raw2 - ws_.bg1[c] >= cfg_.min_contrast) {
-          const Peak p2 = detail::evaluate_peak<T>(img_, c, a2, raw2, cfg_, d.pixels_read);
-          if (p2.significant) ws_.cand2[c] = p2.row;
-          competitor = p2.significant || raw2 >= 0.5 * ws_.raw1[c];
+          const Peak p2 = detail::evaluate_peak<T>(img_, c, a2, raw2, cfg_global_, d.pixels_read);
+          if (p2.significant && thin(p2)) {
+            // A thin line is no candidate and no competitor.
+          } else {
+            if (p2.significant) ws_.cand2[c] = p2.row;
+            competitor = p2.significant || raw2 >= 0.5 * ws_.raw1[c];
+          }
         }
+      }
+      if (ws_.raw1[c] < 0.0F && std::isfinite(ws_.cand2[c])) {
+        // The first peak was a thin line: the second is the one candidate.
+        ws_.cand1[c] = ws_.cand2[c];
+        ws_.cand2[c] = kNaN;
+        competitor = false;
       }
       if (competitor) ++d.columns_ambiguous;
       if (std::isfinite(ws_.cand1[c]) && !competitor) {
@@ -1081,6 +1100,7 @@ class Run {
   StripeExtractor::Workspace& ws_;
   ExtractionResult& res_;
   PeakConfig cfg_;
+  PeakConfig cfg_global_;  // the global area's peaks: also their width where the thin-line test is on
   int w_, h_;
 };
 

@@ -30,6 +30,8 @@ bool ExtractionParams::validate(std::string* error) const {
     return fail(error, "min_contrast_sigma: expected a number in [0, 100]");
   if (!finite(side_contrast_fraction) || side_contrast_fraction < 0.0 || side_contrast_fraction > 1.0)
     return fail(error, "side_contrast_fraction: expected a number in [0, 1]");
+  if (!finite(thin_line_sigma_px) || thin_line_sigma_px < 0.0 || thin_line_sigma_px > 32.0)
+    return fail(error, "thin_line_sigma_px: expected a number of px in [0, 32]");
   if (roll_path && (!finite(roll_path->a) || !finite(roll_path->b) || !finite(roll_path->c)))
     return fail(error, "roll_path: expected finite coefficients a, b, c");
   if (roll_search_half_px < 1 || roll_search_half_px > 256)

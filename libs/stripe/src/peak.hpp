@@ -25,6 +25,8 @@ struct PeakConfig {
   double min_contrast = 12.0;  // grey levels
   double k_sigma = 4.0;
   double side_fraction = 0.5;
+  // Also measure the RMS width of each peak (Peak::width_sq), for the thin-line test.
+  bool want_width = false;
 
   // 8-bit columns with SSE2 when the rows [arg - reach, arg + reach] fit in 48 bytes and the
   // centre-of-mass span in 16 (peak_half_window_px <= 4, background_outer_px <= 23): byte masks
@@ -86,6 +88,7 @@ struct Peak {
   float contrast = 0.0F;  // peak - background, grey levels
   bool significant = false;
   int half_plateau = 0;   // half the length of a saturated (flat) top, rows
+  float width_sq = 0.0F;  // squared RMS width of (I - background)+ about the row in its window (cfg.want_width)
 };
 
 /// The centre of mass from the clipped values v[k] of rows arg - w - 3 + k (k < 2w + 7) and the
@@ -122,6 +125,25 @@ template <typename V, typename A>
   out.row = static_cast<float>(row);
   out.significant = true;
   return out;
+}
+
+/// The squared RMS width of a peak at `row`: the second moment of (I - floor)+ about it over the
+/// rows within w + 0.5 of it, `col[k]` holding row first + k (rows outside [lo, hi] of col left
+/// out). The floor is the lower of the two background sides' means: a second stripe or a stray
+/// line that raises one side does not clip the peak's flanks.
+template <typename V>
+inline float peak_width_sq(const V* col, int first, int lo, int hi, double row, int w, double floor) {
+  const int r0 = std::max(lo, static_cast<int>(std::ceil(row - w - 0.5)));
+  const int r1 = std::min(hi, static_cast<int>(std::floor(row + w + 0.5)));
+  double s0 = 0.0, s2 = 0.0;
+  for (int r = r0; r <= r1; ++r) {
+    const double v = static_cast<double>(col[r - first]) - floor;
+    if (v <= 0.0) continue;
+    const double d = r - row;
+    s0 += v;
+    s2 += v * d * d;
+  }
+  return s0 > 0.0 ? static_cast<float>(s2 / s0) : 0.0F;
 }
 
 #if defined(__SSE2__)
@@ -182,7 +204,12 @@ inline Peak evaluate_peak_u8(const std::uint8_t* base, std::size_t step, int arg
   _mm_store_si128(reinterpret_cast<__m128i*>(v), vlo);
   _mm_store_si128(reinterpret_cast<__m128i*>(v + 8), vhi);
   pixels_read += 2 * w + 1;
-  return centre_of_mass(v, w, m0, m1, arg, cfg, out);
+  out = centre_of_mass(v, w, m0, m1, arg, cfg, out);
+  if (cfg.want_width && out.significant) {
+    const double floor = std::min(sum_a, sum_b) / static_cast<double>(n_a);
+    out.width_sq = peak_width_sq(g, arg - reach, arg - reach, arg + reach, out.row, w, floor);
+  }
+  return out;
 }
 #endif
 
@@ -285,7 +312,13 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
     m0 += v[k];
     m1 += v[k] * k;
   }
-  return centre_of_mass(v, w, m0, m1, arg, cfg, out);
+  out = centre_of_mass(v, w, m0, m1, arg, cfg, out);
+  if (cfg.want_width && out.significant) {
+    double floor = bg;
+    if (n_a > 0 && n_b > 0) floor = std::min(static_cast<double>(sum_a) / n_a, static_cast<double>(sum_b) / n_b);
+    out.width_sq = peak_width_sq(buf, first, lo_in, hi_in, out.row, w, floor);
+  }
+  return out;
 }
 
 /// Maximum of column `col` over rows [r0, r1] (clipped), then evaluate_peak().

@@ -1,8 +1,11 @@
 #pragma once
 // What the recorder benches share: emulator frames rendered once (and, from ../common, what
 // /proc tells of the machine and of the recorder).
+#include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cstring>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -50,6 +53,23 @@ inline std::vector<idl::Frame> render_frames(const std::string& scenario, int co
     std::exit(2);
   }
   return frames;
+}
+
+/// CPU seconds (this thread's clock, so that a preemption does not count) of one memcpy of `bytes`
+/// bytes: the median of 64, into a buffer touched before. The reference of the ratios "x memcpy".
+inline double memcpy_seconds(std::size_t bytes) {
+  std::vector<std::uint8_t> from(bytes, 1), to(bytes, 0);
+  std::vector<double> times;
+  for (int i = 0; i < 64; ++i) {
+    timespec a{}, b{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
+    std::memcpy(to.data(), from.data(), bytes);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
+    from[static_cast<std::size_t>(i) % bytes] = to[bytes - 1];  // keeps the copies from being elided
+    times.push_back(static_cast<double>(b.tv_sec - a.tv_sec) + 1e-9 * static_cast<double>(b.tv_nsec - a.tv_nsec));
+  }
+  std::nth_element(times.begin(), times.begin() + 32, times.end());
+  return times[32];
 }
 
 }  // namespace flatsight::bench

@@ -5,9 +5,11 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -15,14 +17,17 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <flatsight/idl/HealthPubSubTypes.h>
 #include <flatsight/idl/RecorderPubSubTypes.h>
 #include <flatsight/idl/SpeedSamplePubSubTypes.h>
 
 #include "../../tests/support/process.hpp"
+#include "../../tests/system/health_counters.hpp"
 #include "flatsight/common/clock.hpp"
 #include "flatsight/dds/endpoints.hpp"
 #include "flatsight/dds/frame_type.hpp"
 #include "flatsight/recording/mcap_reader.hpp"
+#include "../services/service_bench_support.hpp"
 #include "bench_support.hpp"
 
 namespace fs = flatsight;
@@ -41,6 +46,7 @@ struct Options {
   int workers = 2;
   int dds_frames = 16;
   int domain = -1;
+  int publisher_rt_priority = 20;
   std::string out;
   std::string work_dir;
 };
@@ -61,6 +67,11 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
   app.add_option("--domain", o.domain, "DDS domain (default: 150 + pid % 50)");
+  app.add_option("--publisher-rt-priority", o.publisher_rt_priority,
+                 "SCHED_FIFO priority of this publisher, as flatsight-acquisition.service runs the camera's publisher "
+                 "(0: normal scheduling; the recorder always runs at normal scheduling, started before)")
+      ->check(CLI::Range(0, 99))
+      ->capture_default_str();
   app.add_option("--out", o.out, "write the JSON report here (default: stdout)");
   app.add_option("--work-dir", o.work_dir, "where the recordings go (default: a new /tmp dir); removed per rate");
   CLI11_PARSE(app, argc, argv);
@@ -76,6 +87,9 @@ int main(int argc, char** argv) {
   const std::map<std::string, std::string> env = {{"FLATSIGHT_DOMAIN", std::to_string(o.domain)},
                                                   {"FLATSIGHT_DDS_PROFILES", o.profiles}};
   fs::testing::Process recorder({o.recorder, "--config", config}, env);
+  // After the recorder is started (it keeps normal scheduling), before the participant (its threads
+  // inherit the policy): the frames leave on time, as the acquisition's would.
+  if (o.publisher_rt_priority > 0 && !fs::bench::set_fifo_priority(o.publisher_rt_priority, "bench_recorder")) return 2;
 
   fs::dds::ParticipantOptions po;
   po.profiles_file = o.profiles;
@@ -91,6 +105,22 @@ int main(int argc, char** argv) {
   fs::dds::Writer<fs::idl::SpeedSamplePubSubType> speed_out(*participant, fs::dds::kSpeedTopic);
   fs::dds::Writer<fs::idl::RecorderCommandPubSubType> command_out(*participant, fs::dds::kRecorderCommandTopic);
   fs::dds::Reader<fs::idl::RecorderStatusPubSubType> status_in(*participant, fs::dds::kRecorderStatusTopic, 256);
+  fs::dds::Reader<fs::idl::HealthPubSubType> health_in(*participant, fs::dds::kHealthTopic, 256);
+  std::map<std::string, std::int64_t> health;
+  // The recorder's health counters, once a report newer than now has come (period 1 s).
+  auto health_now = [&] {
+    fs::testing::read_health(health_in, health);
+    health.clear();
+    const auto until = std::chrono::steady_clock::now() + 3s;
+    while (std::chrono::steady_clock::now() < until && health.count("recorder/dropped") == 0) {
+      std::this_thread::sleep_for(50ms);
+      fs::testing::read_health(health_in, health);
+    }
+    return health;
+  };
+  const std::vector<std::string> where = {"dropped_dds_lost", "frames_seq_missing", "dropped_dds_queue", "dropped_serialise", "dropped_queue",
+                                          "frames_raw_behind", "frames_raw_taken"};
+  const double memcpy_s = fs::bench::memcpy_seconds(frames.front().pixels().size());
   if (!command_out.wait_for_readers(1, 30s) || !frame_out.wait_for_readers(1, 30s) ||
       !speed_out.wait_for_readers(1, 30s)) {
     std::fprintf(stderr, "bench_recorder: the recorder did not come up: %s\n", recorder.err().c_str());
@@ -115,21 +145,43 @@ int main(int argc, char** argv) {
 
   json runs = json::array();
   std::uint64_t seq = 0;
+  // A camera publishes before any recording starts: 1 s of frames at the first rate while the
+  // recorder is idle (it takes them, records none), so that the first rate measured is not its start-up.
+  {
+    const auto t0 = std::chrono::steady_clock::now();
+    const double rate = o.rates.front();
+    for (int i = 0; i < static_cast<int>(rate); ++i) {
+      std::this_thread::sleep_until(t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                             std::chrono::duration<double>(i / rate)));
+      auto& f = frames[seq % frames.size()];
+      f.seq(seq++);
+      f.stamp_ns(fs::common::monotonic_ns());
+      frame_out.write(f);
+    }
+  }
   for (const double rate : o.rates) {
     std::filesystem::remove_all(recordings);
     std::filesystem::create_directories(recordings);
     const auto started = command(fs::idl::RecorderAction::START_RECORDING, "bench_" + std::to_string(static_cast<int>(rate)));
+    const auto health_before = health_now();
     const double cpu_before = fs::bench::cpu_seconds(recorder.pid());
     const std::uint64_t dropped_before = started.dropped();
     const std::uint64_t raw_before = started.frames_raw(), zlib_before = started.frames_zlib();
     const auto period = std::chrono::duration<double>(1.0 / rate);
     const auto t0 = std::chrono::steady_clock::now();
-    std::uint64_t published = 0, refused = 0;
+    const std::uint64_t first_seq = seq;
+    std::uint64_t published = 0, refused = 0, late_8_periods = 0;
+    double late_max_s = 0.0;
     std::uint64_t speed_seq = 0;
     auto next_speed = t0;
     while (std::chrono::steady_clock::now() - t0 < std::chrono::duration<double>(o.seconds)) {
       const auto due = t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * static_cast<double>(published));
       std::this_thread::sleep_until(due);
+      // The publisher's own stalls: a frame due long ago leaves with those after it in a burst,
+      // faster than any reader takes them (a burst beyond the writer's history is lost in DDS).
+      const double late_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - due).count();
+      late_max_s = std::max(late_max_s, late_s);
+      if (late_s * rate >= 8.0) ++late_8_periods;
       auto& f = frames[seq % frames.size()];
       f.seq(seq++);
       f.stamp_ns(fs::common::monotonic_ns());
@@ -155,11 +207,36 @@ int main(int argc, char** argv) {
     std::this_thread::sleep_for(300ms);  // the last frames reach the recorder
     const auto stopped = command(fs::idl::RecorderAction::STOP_RECORDING, "");
     const double cpu = fs::bench::cpu_seconds(recorder.pid()) - cpu_before;
+    std::this_thread::sleep_for(1100ms);  // a health report after the stop
+    const auto health_after = health_now();
+    json split = json::object();
+    for (const auto& w : where) {
+      const std::string key = "recorder/" + w;
+      const auto a = health_after.count(key) ? health_after.at(key) : 0;
+      const auto b = health_before.count(key) ? health_before.at(key) : 0;
+      split[w] = a - b;
+    }
     fs::recording::McapReader reader;
     const auto opened = reader.open(stopped.file().to_string());
     std::uint64_t in_file = 0;
+    std::uint16_t frames_channel = 0;
     for (const auto& [id, ch] : reader.channels()) {
-      if (ch.topic == fs::dds::kFramesTopic) in_file = reader.counts().channel_message_counts.count(id) ? reader.counts().channel_message_counts.at(id) : 0;
+      if (ch.topic == fs::dds::kFramesTopic) {
+        frames_channel = id;
+        in_file = reader.counts().channel_message_counts.count(id) ? reader.counts().channel_message_counts.at(id) : 0;
+      }
+    }
+    // When the frames missing from the file were published (ms after the first): bursts or scattered.
+    std::set<std::uint64_t> seqs;
+    reader.for_each_message([&](const fs::recording::McapMessageView& m) {
+      if (m.channel_id != frames_channel || m.data.size() < 12) return;
+      std::uint64_t v = 0;
+      for (int i = 0; i < 8; ++i) v |= static_cast<std::uint64_t>(m.data[4 + i]) << (8 * i);  // seq, little endian
+      seqs.insert(v);
+    });
+    json missing_at_ms = json::array();
+    for (std::uint64_t q = first_seq; q < first_seq + published && missing_at_ms.size() < 64; ++q) {
+      if (seqs.count(q) == 0) missing_at_ms.push_back(std::round(static_cast<double>(q - first_seq) * 1e3 / rate));
     }
     const std::uint64_t raw = stopped.frames_raw() - raw_before, zlib = stopped.frames_zlib() - zlib_before;
     json run = {{"rate_hz", rate},
@@ -176,7 +253,13 @@ int main(int argc, char** argv) {
                 {"compression_ratio", stopped.compression_ratio()},
                 {"file_bytes", stopped.bytes()},
                 {"file_valid", opened.ok()},
+                {"where", split},
+                {"missing_at_ms", missing_at_ms},
+                {"publisher_late_max_ms", late_max_s * 1e3},
+                {"frames_published_8_periods_late", late_8_periods},
                 {"recorder_cpu_cores", cpu / elapsed},
+                {"recorder_cpu_ms_per_frame", in_file > 0 ? 1e3 * cpu / static_cast<double>(in_file) : 0.0},
+                {"recorder_cpu_per_frame_x_memcpy", in_file > 0 ? cpu / static_cast<double>(in_file) / memcpy_s : 0.0},
                 {"load_average", fs::bench::load_average()}};
     std::fprintf(stderr, "bench_recorder: %s\n", run.dump().c_str());
     runs.push_back(run);
@@ -186,7 +269,9 @@ int main(int argc, char** argv) {
                        {"scenario", o.scenario},
                        {"frame", {{"width", frames.front().width()}, {"height", frames.front().height()}, {"bits", 8}}},
                        {"distinct_frames", frames.size()},
+                       {"memcpy_us", memcpy_s * 1e6},
                        {"workers", o.workers},
+                       {"publisher_rt_priority", o.publisher_rt_priority},
                        {"dds_frames", o.dds_frames},
                        {"cores", std::thread::hardware_concurrency()},
                        {"runs", runs}};

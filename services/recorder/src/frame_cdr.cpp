@@ -58,8 +58,8 @@ bool parse_frame_cdr(std::span<const std::uint8_t> cdr, FrameLayout& layout, std
   Cursor c{cdr, cdr[1] == 1};
   layout = {};
   layout.little_endian = c.little;
-  c.read(8);  // seq
-  c.read(8);  // stamp_ns
+  layout.seq = c.read(8);
+  layout.stamp_ns = static_cast<std::int64_t>(c.read(8));
   layout.width = static_cast<std::uint32_t>(c.read(4));
   layout.height = static_cast<std::uint32_t>(c.read(4));
   layout.step = static_cast<std::uint32_t>(c.read(4));

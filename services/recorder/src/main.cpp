@@ -33,7 +33,9 @@
 #include "flatsight/dds/recording_player.hpp"
 #include "flatsight/dds/signals.hpp"
 #include "flatsight/dds/topic_types.hpp"
+#include "flatsight/recorder/cdr_frame_type.hpp"
 #include "flatsight/recorder/config.hpp"
+#include "flatsight/recorder/frame_cdr.hpp"
 #include "flatsight/recorder/recorder.hpp"
 
 namespace fs = flatsight;
@@ -46,7 +48,11 @@ namespace {
 class Feed {
  public:
   virtual ~Feed() = default;
-  virtual std::uint64_t dropped() const = 0;
+  virtual std::uint64_t dropped() const = 0;  ///< the sum of the three below
+  virtual std::uint64_t dds_lost() const = 0;  ///< reported lost by DDS (overwritten in the writer's history, or on a link)
+  virtual std::uint64_t dds_queue_dropped() const = 0;  ///< the reader's queue full (this feed's thread behind)
+  virtual std::uint64_t serialise_failed() const = 0;   ///< not serialisable back to CDR (frames: not taken)
+  virtual std::uint64_t seq_missing() const { return 0; }  ///< frames: skipped in the frames' seq
   virtual std::uint64_t received() const = 0;
   virtual std::size_t high_water() const = 0;
 };
@@ -75,6 +81,9 @@ class TopicFeed : public Feed {
     thread_.join();
   }
   std::uint64_t dropped() const override { return reader_.dropped() + failed_.load(); }
+  std::uint64_t dds_lost() const override { return reader_.dds_lost(); }
+  std::uint64_t dds_queue_dropped() const override { return reader_.queue_dropped(); }
+  std::uint64_t serialise_failed() const override { return failed_.load(); }
   std::uint64_t received() const override { return reader_.received(); }
   std::size_t high_water() const override { return reader_.queue_high_water(); }
 
@@ -107,11 +116,88 @@ class TopicFeed : public Feed {
   std::thread thread_;
 };
 
+/// The frames: taken straight into the recorder on DDS's thread, as their CDR bytes (one copy out
+/// of DDS's payload into a buffer the writer thread is done with; no deserialisation into a Frame,
+/// no serialisation back, no queue and thread of their own in between). Recorder::submit only
+/// queues (a lock held for a push), so the listener does not block; what DDS lost before the take
+/// is counted from on_sample_lost.
+class FrameFeed : public Feed {
+ public:
+  FrameFeed(fs::dds::Participant& participant, const std::string& topic, std::size_t history, rec::Recorder& recorder)
+      : participant_(participant), listener_(topic, recorder) {
+    auto* t = participant.topic<rec::CdrFrameType>(topic);
+    if (t == nullptr) throw std::runtime_error("cannot create DDS topic " + topic);
+    auto qos = fs::dds::reader_qos(fs::dds::qos_of(topic));
+    qos.history().depth = static_cast<std::int32_t>(history);
+    reader_ = participant.subscriber()->create_datareader(t, qos, &listener_);
+    if (reader_ == nullptr) throw std::runtime_error("cannot create DDS reader on " + topic);
+  }
+  ~FrameFeed() override {
+    reader_->set_listener(nullptr);
+    participant_.subscriber()->delete_datareader(reader_);
+  }
+  /// Frames lost before the recorder: the larger of what DDS reported and the gaps in seq.
+  std::uint64_t dropped() const override { return std::max(dds_lost(), seq_missing()) + serialise_failed(); }
+  std::uint64_t dds_lost() const override { return listener_.lost.load(); }
+  std::uint64_t seq_missing() const override { return listener_.seq_missing.load(); }
+  std::uint64_t dds_queue_dropped() const override { return 0; }
+  std::uint64_t serialise_failed() const override { return listener_.failed.load(); }
+  std::uint64_t received() const override { return listener_.received.load(); }
+  std::size_t high_water() const override { return 0; }
+
+ private:
+  struct Listener : eprosima::fastdds::dds::DataReaderListener {
+    Listener(std::string t, rec::Recorder& r) : topic(std::move(t)), recorder(r) {}
+    void on_data_available(eprosima::fastdds::dds::DataReader* reader) override {
+      try {
+        eprosima::fastdds::dds::SampleInfo info;
+        while (true) {
+          if (sample.bytes.capacity() == 0) sample.bytes = recorder.take_buffer();
+          const auto taken = reader->take_next_sample(&sample, &info);
+          if (taken != eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
+            if (taken != eprosima::fastrtps::types::ReturnCode_t::RETCODE_NO_DATA) ++failed;
+            break;
+          }
+          if (!info.valid_data) continue;
+          ++received;
+          rec::FrameLayout layout;
+          const bool frame = rec::parse_frame_cdr(sample.bytes, layout, nullptr);
+          if (frame) {
+            recorder.frame_size_seen(sample.bytes.size());
+            // A frame's seq rises by 1: what it skips never reached this reader, whether or not DDS
+            // reported it lost (a data-sharing sample overwritten before it was taken is not).
+            if (have_seq && layout.seq > last_seq + 1) seq_missing += layout.seq - last_seq - 1;
+            have_seq = true;
+            last_seq = layout.seq;
+          }
+          if (!recorder.wants(topic)) continue;
+          recorder.submit(topic, std::move(sample.bytes), fs::common::wall_clock_ns(), frame ? layout.stamp_ns : 0);
+        }
+      } catch (...) {
+        ++failed;
+      }
+    }
+    void on_sample_lost(eprosima::fastdds::dds::DataReader*, const eprosima::fastdds::dds::SampleLostStatus& s) override {
+      lost.fetch_add(static_cast<std::uint64_t>(s.total_count_change));
+    }
+    std::string topic;
+    rec::Recorder& recorder;
+    rec::CdrFrame sample;
+    bool have_seq = false;
+    std::uint64_t last_seq = 0;
+    std::atomic<std::uint64_t> received{0}, lost{0}, failed{0}, seq_missing{0};
+  };
+
+  fs::dds::Participant& participant_;
+  Listener listener_;
+  eprosima::fastdds::dds::DataReader* reader_ = nullptr;
+};
+
 std::unique_ptr<Feed> make_feed(fs::dds::Participant& p, const std::string& t, const rec::RecorderConfig& c,
                                 rec::Recorder& r) {
   namespace d = fs::dds;
   const std::size_t n = c.dds_queue_samples;
-  if (t == d::kFramesTopic) return std::make_unique<TopicFeed<d::FrameTypeSupport>>(p, t, c.dds_queue_frames, r);
+  if (t == d::kFramesTopic) return std::make_unique<FrameFeed>(p, t, c.dds_queue_frames, r);
   if (t == d::kSpeedTopic) return std::make_unique<TopicFeed<fs::idl::SpeedSamplePubSubType>>(p, t, n, r);
   if (t == d::kStripProfilesTopic) return std::make_unique<TopicFeed<fs::idl::StripProfilePubSubType>>(p, t, n, r);
   if (t == d::kFlatnessProfilesTopic) return std::make_unique<TopicFeed<fs::idl::FlatnessProfilePubSubType>>(p, t, n, r);
@@ -168,11 +254,16 @@ fs::idl::RecorderState state_of(rec::State s) {
 class PublishSink : public fs::dds::PlaybackSink {
  public:
   explicit PublishSink(fs::dds::Participant& p) : frames_(p, fs::dds::kFramesTopic), speed_(p, fs::dds::kSpeedTopic) {}
-  bool on_frame(const fs::idl::Frame& frame) override { return frames_.write(frame); }
+  /// Serialised here and written as bytes: the participant's frames type is CdrFrameType (FrameFeed).
+  bool on_frame(const fs::idl::Frame& frame) override {
+    return fs::dds::to_cdr(frame_type_, frame, cdr_.bytes) && frames_.write(cdr_);
+  }
   bool on_speed(const fs::idl::SpeedSample& sample) override { return speed_.write(sample); }
 
  private:
-  fs::dds::Writer<fs::dds::FrameTypeSupport> frames_;
+  fs::dds::FrameTypeSupport frame_type_;
+  rec::CdrFrame cdr_;
+  fs::dds::Writer<rec::CdrFrameType> frames_;
   fs::dds::Writer<fs::idl::SpeedSamplePubSubType> speed_;
 };
 
@@ -373,6 +464,24 @@ int main(int argc, char** argv) {
       h.set_counter("bytes_total", s.bytes_total);
       h.set_counter("files", s.files);
       h.set_counter("dropped", s.dropped);
+      // Where samples were dropped: in DDS before the recorder took them, in its readers' queues,
+      // not serialisable, in the writer's queue.
+      std::uint64_t dds_lost = strip_events.dds_lost() + strip_data.dds_lost();
+      std::uint64_t dds_queue = strip_events.queue_dropped() + strip_data.queue_dropped(), serialise = 0;
+      for (const auto& [t, f] : feeds) {
+        dds_lost += f->dds_lost();
+        dds_queue += f->dds_queue_dropped();
+        serialise += f->serialise_failed();
+      }
+      std::uint64_t seq_missing = 0;
+      for (const auto& [t, f] : feeds) seq_missing += f->seq_missing();
+      h.set_counter("dropped_dds_lost", dds_lost);
+      h.set_counter("frames_seq_missing", seq_missing);
+      h.set_counter("dropped_dds_queue", dds_queue);
+      h.set_counter("dropped_serialise", serialise);
+      h.set_counter("dropped_queue", s.dropped_queue);
+      h.set_counter("frames_raw_behind", s.frames_raw_behind);
+      h.set_counter("frames_raw_taken", s.frames_raw_taken);
       h.set_counter("queue_depth", s.queue_depth);
       h.set_counter("queue_high_water", s.queue_high_water);
       h.set_counter("compress_depth", s.compress_depth);

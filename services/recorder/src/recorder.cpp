@@ -66,7 +66,9 @@ struct Recorder::Item {
   std::int64_t log_ns = 0;
   std::int64_t publish_ns = 0;
   bool frame = false;
-  bool ready = true;  // false while a worker compresses it (mutex_)
+  bool ready = true;  // false while waiting for or in compression (mutex_)
+  bool in_worker = false;  // a worker is reading its bytes (mutex_)
+  bool taken_back = false;  // the writer stored it RAW before its worker was done (mutex_)
   enum class Stored { other, zlib, raw } stored = Stored::other;
   std::uint64_t raw_pixels = 0;     // bytes of the decoded pixels
   std::uint64_t stored_pixels = 0;  // bytes of the pixels as stored
@@ -137,6 +139,23 @@ bool Recorder::wants(const std::string& topic) const {
   return !stop_ && accepting(topic);
 }
 
+void Recorder::store_as_received(Item& item) {
+  FrameLayout layout;
+  if (parse_frame_cdr(item.bytes, layout, nullptr)) {
+    item.stored = layout.encoding == kFrameEncodingRaw ? Item::Stored::raw : Item::Stored::zlib;
+    item.raw_pixels =
+        layout.encoding == kFrameEncodingRaw ? layout.pixels_size : static_cast<std::uint64_t>(layout.height) * layout.step;
+    item.stored_pixels = layout.pixels_size;
+  } else {
+    item.stored = Item::Stored::raw;
+  }
+  item.ready = true;
+}
+
+bool Recorder::under_pressure() const {
+  return ordered_.size() * 2 >= options_.queue_items || queued_bytes_ * 2 >= options_.queue_bytes;
+}
+
 void Recorder::submit(const std::string& topic, std::vector<std::uint8_t>&& cdr, std::int64_t log_time_ns,
                       std::int64_t publish_time_ns) {
   const bool frame = topic == options_.frames_topic;
@@ -156,22 +175,14 @@ void Recorder::submit(const std::string& topic, std::vector<std::uint8_t>&& cdr,
     item->publish_ns = publish_time_ns;
     item->frame = frame;
     if (frame) {
-      if (to_compress_.size() + compressing_ < options_.compress_backlog) {
+      if (to_compress_.size() + compressing_ < options_.compress_backlog && !under_pressure()) {
         item->ready = false;
         to_compress_.push_back(item);
         work_cv_.notify_one();
       } else {
         // Compression is behind: stored as received (RAW is lossless too), counted as such.
-        FrameLayout layout;
-        if (parse_frame_cdr(item->bytes, layout, nullptr)) {
-          item->stored = layout.encoding == kFrameEncodingRaw ? Item::Stored::raw : Item::Stored::zlib;
-          item->raw_pixels = layout.encoding == kFrameEncodingRaw
-                                 ? layout.pixels_size
-                                 : static_cast<std::uint64_t>(layout.height) * layout.step;
-          item->stored_pixels = layout.pixels_size;
-        } else {
-          item->stored = Item::Stored::raw;
-        }
+        store_as_received(*item);
+        if (item->stored == Item::Stored::raw) ++frames_raw_behind_;
       }
     }
     queued_bytes_ += item->bytes.size();
@@ -195,6 +206,20 @@ void Recorder::recycle(std::vector<std::uint8_t>&& buffer) {
   if (pool_.size() < kBufferPool) pool_.push_back(std::move(buffer));
 }
 
+void Recorder::fill_pool() {
+  const std::size_t bytes = frame_bytes_seen_.load(std::memory_order_relaxed);
+  if (bytes < (64u << 10) || bytes > (16u << 20)) return;  // as recycle() keeps them
+  while (true) {
+    {
+      std::lock_guard lock(pool_mutex_);
+      if (pool_.size() >= kBufferPool) return;
+    }
+    std::vector<std::uint8_t> buffer(bytes);  // zeroed: every page touched now, not at a frame
+    std::lock_guard lock(pool_mutex_);
+    pool_.push_back(std::move(buffer));
+  }
+}
+
 void Recorder::worker_loop() {
   // Below the threads that receive and write: what these cannot compress in time is stored RAW.
   if (options_.compression_nice > 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), options_.compression_nice) != 0) {
@@ -212,15 +237,20 @@ void Recorder::worker_loop() {
       item = std::move(to_compress_.front());
       to_compress_.pop_front();
       ++compressing_;
+      item->in_worker = true;
     }
-    const std::size_t before = item->bytes.size();
+    // Read only here: the writer may take the frame back (stored RAW) while this runs; the result
+    // is applied below, under the lock, only if it did not.
     FrameLayout layout;
+    Item::Stored stored = Item::Stored::raw;
+    std::uint64_t raw_pixels = 0, stored_pixels = 0;
+    bool compressed = false;
     if (!parse_frame_cdr(item->bytes, layout, nullptr)) {
-      item->stored = Item::Stored::raw;  // not a Frame we can read: kept as received
+      stored = Item::Stored::raw;  // not a Frame we can read: kept as received
     } else if (layout.encoding != kFrameEncodingRaw) {
-      item->stored = Item::Stored::zlib;  // arrived compressed: kept as it is
-      item->raw_pixels = static_cast<std::uint64_t>(layout.height) * layout.step;
-      item->stored_pixels = layout.pixels_size;
+      stored = Item::Stored::zlib;  // arrived compressed: kept as it is
+      raw_pixels = static_cast<std::uint64_t>(layout.height) * layout.step;
+      stored_pixels = layout.pixels_size;
     } else if (const std::size_t n = [&] {
                  if (encoded.size() < recording::zlib_bound(layout.pixels_size)) {
                    encoded.resize(recording::zlib_bound(layout.pixels_size));
@@ -232,19 +262,27 @@ void Recorder::worker_loop() {
                n > 0) {
       rewrite_frame_cdr(item->bytes, layout, std::span<const std::uint8_t>(encoded.data(), n), kFrameEncodingZlib,
                         rewritten);
-      item->bytes.swap(rewritten);  // the raw buffer stays with this worker for the next frame
-      item->stored = Item::Stored::zlib;
-      item->raw_pixels = layout.pixels_size;
-      item->stored_pixels = n;
+      compressed = true;
+      stored = Item::Stored::zlib;
+      raw_pixels = layout.pixels_size;
+      stored_pixels = n;
     } else {
-      item->stored = Item::Stored::raw;
-      item->raw_pixels = item->stored_pixels = layout.pixels_size;
+      stored = Item::Stored::raw;
+      raw_pixels = stored_pixels = layout.pixels_size;
     }
     {
       std::lock_guard lock(mutex_);
       --compressing_;
-      queued_bytes_ = queued_bytes_ - before + item->bytes.size();
-      item->ready = true;
+      item->in_worker = false;
+      if (!item->taken_back) {
+        const std::size_t before = item->bytes.size();
+        if (compressed) item->bytes.swap(rewritten);  // the raw buffer stays with this worker for the next frame
+        queued_bytes_ = queued_bytes_ - before + item->bytes.size();
+        item->stored = stored;
+        item->raw_pixels = raw_pixels;
+        item->stored_pixels = stored_pixels;
+        item->ready = true;
+      }
     }
     writer_cv_.notify_one();
   }
@@ -315,6 +353,9 @@ Status Recorder::status() const {
   s.frames_received = frames_received_.load();
   s.frames_raw = frames_raw_.load();
   s.frames_zlib = frames_zlib_.load();
+  s.dropped_queue = dropped_.load();
+  s.frames_raw_behind = frames_raw_behind_.load();
+  s.frames_raw_taken = frames_raw_taken_.load();
   std::lock_guard lock(mutex_);
   s.queue_depth = ordered_.size();
   s.queue_high_water = high_water_;
@@ -343,6 +384,20 @@ void Recorder::answer(std::uint64_t id, bool refused, const std::string& message
 void Recorder::writer_loop() {
   std::unique_lock lock(mutex_);
   while (true) {
+    if (!ordered_.empty() && !ordered_.front()->ready && under_pressure() &&
+        (controls_.empty() || ordered_.front()->seq < controls_.front().barrier)) {
+      // The queue is half full behind a frame still waiting for (or in) compression: it is stored
+      // as received instead, so that RAW writing, cheaper than compressing, keeps up and nothing
+      // is dropped while it can. A worker busy with it finishes and throws its result away.
+      Item& head = *ordered_.front();
+      if (!head.in_worker) {
+        const auto at = std::find(to_compress_.begin(), to_compress_.end(), ordered_.front());
+        if (at != to_compress_.end()) to_compress_.erase(at);
+      }
+      head.taken_back = true;
+      store_as_received(head);
+      if (head.stored == Item::Stored::raw) ++frames_raw_taken_;
+    }
     const bool item_first = !ordered_.empty() && ordered_.front()->ready &&
                             (controls_.empty() || ordered_.front()->seq < controls_.front().barrier);
     if (item_first) {
@@ -352,7 +407,12 @@ void Recorder::writer_loop() {
       lock.unlock();
       if (writer_.is_open()) {
         write_item(*item);
-        recycle(std::move(item->bytes));
+        bool reading = false;  // a worker still reads the bytes of a frame taken back from it
+        if (item->taken_back) {
+          std::lock_guard relock(mutex_);
+          reading = item->in_worker;
+        }
+        if (!reading) recycle(std::move(item->bytes));
       } else {
         buffer_item(std::move(item));
       }
@@ -580,6 +640,7 @@ std::string Recorder::start_recording(const std::string& file, const std::string
   base_path_ = path->substr(0, path->size() - 5);  // without ".mcap"
   part_ = 1;
   raw_pixel_bytes_ = stored_pixel_bytes_ = 0;
+  fill_pool();
   if (!open_file(*path, &error)) return error;
   // What the pre-trigger buffer holds goes first: the file begins before the start.
   for (auto& item : pre_trigger_) write_item(*item);

@@ -16,6 +16,8 @@ namespace flatsight::recorder {
 /// What the recorder needs of a serialised Frame.
 struct FrameLayout {
   bool little_endian = true;
+  std::uint64_t seq = 0;
+  std::int64_t stamp_ns = 0;
   std::uint32_t width = 0;
   std::uint32_t height = 0;
   std::uint32_t step = 0;

@@ -5,7 +5,9 @@
 /// by `workers` threads; one writer thread owns the McapWriter, runs the commands and writes the
 /// samples in the order they were submitted. Every queue is bounded (items and bytes); a sample
 /// that finds the queue full is dropped and counted, a frame that finds the compression backlog
-/// full is stored as received (RAW, lossless) and counted, never lost silently.
+/// full is stored as received (RAW, lossless) and counted, never lost silently; so is a frame still
+/// waiting for (or in) compression when the writer's queue is half full behind it (taken back),
+/// so that a sample is dropped only when writing frames RAW cannot keep up.
 ///
 /// Memory: at most `queue_items` samples and `queue_bytes` bytes wait for the writer (frames
 /// uncompressed until a worker is done with them), plus the pre-trigger buffer of at most
@@ -119,9 +121,12 @@ struct Status {
   double pre_trigger_s = 0.0;
   std::uint64_t pre_trigger_bytes = 0;
   // Counters since start-up.
-  std::uint64_t dropped = 0;         ///< samples dropped here (queue full) and reported by add_dropped
+  std::uint64_t dropped = 0;         ///< samples dropped here (dropped_queue) and before (set_external_dropped)
+  std::uint64_t dropped_queue = 0;   ///< of those, dropped here: the writer's queue full
   std::uint64_t frames_zlib = 0;     ///< frames stored compressed
   std::uint64_t frames_raw = 0;      ///< frames stored as received, RAW
+  std::uint64_t frames_raw_behind = 0;  ///< of the frames handed over, those that found the compression backlog full
+  std::uint64_t frames_raw_taken = 0;   ///< those taken back from compression (queue half full behind them)
   std::uint64_t frames_received = 0;
   std::uint64_t bytes_total = 0;     ///< bytes written to every file
   std::uint64_t quota_deleted = 0;   ///< files deleted by the quota
@@ -150,6 +155,10 @@ class Recorder {
   /// page faults and its zeroing per frame.
   std::vector<std::uint8_t> take_buffer();
   static constexpr std::size_t kBufferPool = 16;
+  /// The size of the frames arriving (any thread, also while idle): a recording's start fills the
+  /// buffer pool with buffers of that size, touched once, so that its first frames do not each
+  /// allocate and fault in a fresh buffer while the writer's first recycled ones are still to come.
+  void frame_size_seen(std::size_t bytes) { frame_bytes_seen_.store(bytes, std::memory_order_relaxed); }
 
   /// True if a sample of `topic` would be taken now (recording it, or buffering it): lets the
   /// shell skip serialising samples nobody wants.
@@ -180,6 +189,10 @@ class Recorder {
   struct Item;
   struct Strip;
   void worker_loop();
+  /// Marks `item` to be stored as it came (RAW, or zlib if it came so), ready for the writer.
+  static void store_as_received(Item& item);
+  /// The writer's queue is half full (items or bytes): frames still to compress are stored RAW.
+  bool under_pressure() const;  // caller holds mutex_
   void writer_loop();
   void handle(const Command& c);
   void handle_strip(bool head, const std::string& strip_id, double length_m);
@@ -249,6 +262,8 @@ class Recorder {
   std::uint64_t last_checked_bytes_ = 0;
   std::uint64_t raw_pixel_bytes_ = 0, stored_pixel_bytes_ = 0;
 
+  std::atomic<std::size_t> frame_bytes_seen_{0};
+  void fill_pool();  // writer thread, at a start
   std::mutex pool_mutex_;
   std::vector<std::vector<std::uint8_t>> pool_;  // buffers written out, for take_buffer()
   void recycle(std::vector<std::uint8_t>&& buffer);
@@ -258,6 +273,7 @@ class Recorder {
   Status status_;
   std::uint64_t external_dropped_ = 0;
   std::atomic<std::uint64_t> dropped_{0}, frames_received_{0}, frames_raw_{0}, frames_zlib_{0};
+  std::atomic<std::uint64_t> frames_raw_behind_{0}, frames_raw_taken_{0};
   std::size_t high_water_ = 0;
 
   std::vector<std::thread> workers_;

@@ -43,6 +43,7 @@ struct Options {
   std::string json;
   std::string realdata;
   std::string overlay_dir;
+  std::string dump;
   int rounds = 20;
 };
 
@@ -50,13 +51,15 @@ void usage(FILE* f) {
   std::fprintf(f,
                "usage: bench_stripe_stray [--set heldout|tuning] [--frames N] [--rounds N]\n"
                "                          [--scenarios DIR] [--config EXTRACTION.yaml] [--json OUT]\n"
-               "                          [--realdata DIR] [--overlay-dir DIR]\n"
+               "                          [--realdata DIR] [--overlay-dir DIR] [--dump CSV]\n"
                "Stripe extraction on the stray-light families of the evaluation split (libs/sim\n"
                "evaluation_split.cpp): every family at the held-out seeds (default) or the tuning\n"
                "families at the tuning seeds; N frames per family and seed (default 4); the timing\n"
                "loop runs N rounds over the frames (default 20). --realdata: the directory holding\n"
                "ros2_surface_scanner/ (span followed on the laser photo, points on the photo without\n"
-               "laser). --overlay-dir: an overlay PNG of the worst frame of each family.\n");
+               "laser). --overlay-dir: an overlay PNG of the worst frame of each family. --dump: one\n"
+               "CSV line per column of every frame (family, frame, column, true row, visible, reported\n"
+               "row, state 0 none / 1 measured / 2 filled, region 1 roll path / 2 product).\n");
 }
 
 double thread_cpu_us() {
@@ -142,6 +145,8 @@ int main(int argc, char** argv) {
       o.realdata = value("--realdata");
     } else if (a == "--overlay-dir") {
       o.overlay_dir = value("--overlay-dir");
+    } else if (a == "--dump") {
+      o.dump = value("--dump");
     } else {
       std::fprintf(stderr, "bench_stripe_stray: unknown argument '%s' (see --help)\n", a.c_str());
       return 2;
@@ -165,6 +170,15 @@ int main(int argc, char** argv) {
   }
   std::vector<Family> refs;
   for (const auto& n : split.reference_families) refs.push_back({n, false, {}, 0, 0, 0});
+  FILE* dump = nullptr;
+  if (!o.dump.empty()) {
+    dump = std::fopen(o.dump.c_str(), "w");
+    if (!dump) {
+      std::fprintf(stderr, "bench_stripe_stray: %s: cannot write\n", o.dump.c_str());
+      return 1;
+    }
+    std::fputs("family,frame,column,truth,visible,row,state,region\n", dump);
+  }
   AccuracyStats combined;
   double all_cpu = 0, all_copy = 0;
   int all_frames = 0;
@@ -202,6 +216,14 @@ int main(int argc, char** argv) {
       for (std::size_t c = 0; c < vis.size(); ++c) vis[c] = truths[i].visible(static_cast<int>(c));
       AccuracyStats one;
       one.add(r, truths[i].row, vis);
+      if (dump) {
+        for (std::size_t c = 0; c < vis.size(); ++c) {
+          const StripePoint& pt = r.points[c];
+          std::fprintf(dump, "%s,%zu,%zu,%.4f,%d,%.4f,%d,%d\n", f.name.c_str(), i, c, truths[i].row[c], vis[c] ? 1 : 0,
+                       pt.state != PointState::kNone ? pt.row : std::nan(""), static_cast<int>(pt.state),
+                       static_cast<int>(pt.region));
+        }
+      }
       const double bad = static_cast<double>(one.over_1px + one.missing + one.false_points);
       if (bad > worst) {
         worst = bad;
@@ -295,6 +317,7 @@ int main(int argc, char** argv) {
     }
   }
   j << "\n}\n";
+  if (dump) std::fclose(dump);
   if (o.json.empty()) {
     std::fputs(j.str().c_str(), stdout);
   } else {

@@ -62,6 +62,8 @@ struct StripeExtractor::Workspace {
   // Per column: a break of the stripe just before it (smoothing stops there); inside a gap that
   // will be filled (smoothing continues across it).
   std::vector<char> brk, bridged;
+  // Per column: a faint end of a piece at a gap, dropped (not re-detected by the gap stage).
+  std::vector<char> trimmed;
   // Smoothing: measured columns, their rows, the smoothed rows; Savitzky-Golay coefficients of
   // the quadratic at the centre of a full window of +-h columns, row h of (H+1) x (2H+1).
   std::vector<int> sc;
@@ -389,6 +391,7 @@ class Run {
     detect_global(c0, c1, r0, r1);
     link();
     track();
+    trim_gap_ends();
     fill_gaps();
     finish_status();
   }
@@ -675,14 +678,26 @@ class Run {
   // ---- Tracking: kept splines continued into ambiguous columns -------------------------------
   // From each end of each kept spline, column by column away from it: the straight line through
   // its last points (up to 24 within 40 columns) predicts the row; the one candidate within
-  // link_epsilon_px of it is taken. Where both candidates are that close, or none is for more
-  // than 3 columns in a row, or another spline's column is reached, the tracking stops: a column
-  // the method cannot tell is left to the gap stage (bridged if both sides agree) or invalid.
+  // link_epsilon_px of it is taken. Where both candidates are that close, or another spline's
+  // column is reached, the tracking stops. It continues across up to kMaxTrackGap columns where
+  // no candidate is that close (a laser gap, a weak stretch), but what it takes after more than
+  // kMaxMiss of them is tentative until kConfirm columns in a row agree: a run that stops sooner
+  // (a miss, two close candidates, the end of the area) is given back. A column the method cannot
+  // tell is left to the gap stage (bridged if both sides agree) or invalid.
   void track_from(int c_end, int dir, int c_lo, int c_hi) {
     constexpr int kMaxMiss = 3;
+    constexpr int kMaxTrackGap = 32;
+    constexpr int kConfirm = 8;
     const double tol = p_.link_epsilon_px;
     int miss = 0;
-    for (int c = c_end + dir; c >= c_lo && c <= c_hi && !ws_.claimed[c]; c += dir) {
+    int pending = -1;  // index in ext_c of the first tentative column
+    std::size_t pending_track = 0;
+    bool joined = false;  // stopped at another spline's column
+    for (int c = c_end + dir; c >= c_lo && c <= c_hi; c += dir) {
+      if (ws_.claimed[c]) {
+        joined = true;
+        break;
+      }
       const int n = static_cast<int>(ws_.track_c.size());
       int i0 = n - 1;
       while (i0 > 0 && n - i0 < kSlopePoints && std::abs(ws_.track_c[n - 1] - ws_.track_c[i0 - 1]) <= kSlopeColumns) --i0;
@@ -693,8 +708,12 @@ class Run {
       const bool nb = std::isfinite(b) && std::abs(b - pred) <= tol;
       if (na && nb) break;
       if (!na && !nb) {
-        if (++miss > kMaxMiss) break;
+        if (pending >= 0 || ++miss > kMaxTrackGap) break;
         continue;
+      }
+      if (miss > kMaxMiss && pending < 0) {
+        pending = static_cast<int>(ws_.ext_c.size());
+        pending_track = ws_.track_c.size();
       }
       miss = 0;
       const float r = na ? a : b;
@@ -703,6 +722,16 @@ class Run {
       ws_.track_r.push_back(r);
       ws_.ext_c.push_back(c);
       ws_.ext_r[c] = r;
+      if (pending >= 0 && static_cast<int>(ws_.ext_c.size()) - pending >= kConfirm) pending = -1;
+    }
+    if (pending >= 0 && !joined) {
+      for (std::size_t k = static_cast<std::size_t>(pending); k < ws_.ext_c.size(); ++k) {
+        ws_.claimed[ws_.ext_c[k]] = 0;
+        ws_.ext_r[ws_.ext_c[k]] = std::numeric_limits<float>::quiet_NaN();
+      }
+      ws_.ext_c.resize(static_cast<std::size_t>(pending));
+      ws_.track_c.resize(pending_track);
+      ws_.track_r.resize(pending_track);
     }
   }
 
@@ -766,6 +795,67 @@ class Run {
       ws_.mr.push_back(ws_.ext_r[c]);
       ws_.span_start.push_back(ws_.es[c]);
     }
+  }
+
+  // ---- Faint ends at gaps ------------------------------------------------------------------
+  // Where the stripe fades into a gap (a laser gap, a weak stretch) its last columns are faint and
+  // their centre of mass is pulled by whatever else is there (haze, a spot, a reflection): the end
+  // of a piece next to a gap of more than kMaxMiss columns is dropped while it lies more than
+  // kEndDeviationPx from the straight line through the next kEndFit points of its piece (at most
+  // kMaxTrim columns per end). The gap stage then bridges from points that are on the stripe.
+  // With a roll path only (in whole-image mode the ends are where texture competes, and the
+  // reference method's pieces are kept as they are).
+  void trim_gap_ends() {
+    constexpr int kGap = 4, kEndFit = 8, kMaxTrim = 3;
+    constexpr double kEndDeviationPx = 0.5;
+    const int n = static_cast<int>(ws_.mc.size());
+    ws_.trimmed.assign(static_cast<std::size_t>(w_), 0);
+    if (n < 2 * kEndFit || !two_candidates()) return;
+    const int* mc = ws_.mc.data();
+    const float* mr = ws_.mr.data();
+    ws_.keep.assign(static_cast<std::size_t>(n), 1);
+    // Trims from index e inwards (step +1 or -1): the points e, e+step, ... while they deviate.
+    auto trim = [&](int e, int step) {
+      for (int t = 0; t < kMaxTrim; ++t) {
+        const int i = e + t * step;
+        const int f0 = i + step, f1 = i + kEndFit * step;
+        if (f1 < 0 || f1 >= n) return;
+        const int lo = std::min(f0, f1), hi = std::max(f0, f1);
+        if (mc[hi] - mc[lo] > 2 * kEndFit) return;  // the fit points are not one stretch
+        const double m = ls_slope(mc, mr, lo, hi);
+        double sx = 0, sy = 0;
+        for (int k = lo; k <= hi; ++k) {
+          sx += mc[k];
+          sy += mr[k];
+        }
+        const double cnt = hi - lo + 1;
+        const double pred = sy / cnt + m * (mc[i] - sx / cnt);
+        if (std::abs(mr[i] - pred) <= kEndDeviationPx) return;
+        ws_.keep[i] = 0;
+        ws_.trimmed[mc[i]] = 1;
+      }
+    };
+    for (int j = 0; j + 1 < n; ++j) {
+      if (mc[j + 1] - mc[j] - 1 < kGap) continue;
+      trim(j, -1);
+      trim(j + 1, +1);
+    }
+    int k = 0;
+    bool start_next = false;
+    for (int j = 0; j < n; ++j) {
+      if (!ws_.keep[j]) {
+        start_next = start_next || ws_.span_start[j];
+        continue;
+      }
+      ws_.mc[k] = ws_.mc[j];
+      ws_.mr[k] = ws_.mr[j];
+      ws_.span_start[k] = static_cast<char>(ws_.span_start[j] || start_next);
+      start_next = false;
+      ++k;
+    }
+    ws_.mc.resize(static_cast<std::size_t>(k));
+    ws_.mr.resize(static_cast<std::size_t>(k));
+    ws_.span_start.resize(static_cast<std::size_t>(k));
   }
 
   // ---- Step 5: split, remove short splines and islands ---------------------------------------
@@ -888,6 +978,7 @@ class Run {
       const int acc0 = static_cast<int>(ws_.accepted_c.size());
       for (int c = mc[j] + 1; c < mc[j + 1]; ++c) {
         ws_.bridged[c] = 1;
+        if (ws_.trimmed[c]) continue;  // a faint end dropped by trim_gap_ends()
         const double y = pred(c);
         int a = static_cast<int>(std::floor(y - eps));
         int b = static_cast<int>(std::ceil(y + eps));

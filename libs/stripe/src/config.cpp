@@ -56,6 +56,7 @@ void apply(const YAML::Node& root, const std::string& prefix, ExtractionParams& 
       {"min_contrast_sigma", dbl(p.min_contrast_sigma)},
       {"side_contrast_fraction", dbl(p.side_contrast_fraction)},
       {"thin_line_sigma_px", dbl(p.thin_line_sigma_px)},
+      {"wide_peak_ratio", dbl(p.wide_peak_ratio)},
       {"roll_search_half_px", integer(p.roll_search_half_px)},
       {"roll_search_growth", dbl(p.roll_search_growth)},
       {"roll_search_max_half_px", integer(p.roll_search_max_half_px)},

@@ -32,7 +32,8 @@ struct StripeExtractor::Workspace {
   std::vector<std::uint16_t> ex_lo, ex_hi, arg2;
   std::vector<std::uint8_t> max8b;
   std::vector<std::uint16_t> max16b;
-  std::vector<float> bg1, raw1, cand1, cand2;
+  std::vector<float> bg1, raw1, cand1, cand2, wsq1;
+  std::vector<double> wsum;  // prefix sums of the one-candidate columns' squared widths
   // Tracking the kept splines into the columns with two candidates.
   std::vector<char> claimed;
   std::vector<int> track_c, ext_c;
@@ -348,7 +349,7 @@ class Run {
                                            : static_cast<double>(std::numeric_limits<T>::max());
     cfg_ = PeakConfig::from(p, white);
     cfg_global_ = cfg_;
-    cfg_global_.want_width = p.roll_path.has_value() && p.thin_line_sigma_px > 0.0;
+    cfg_global_.want_width = p.roll_path.has_value() && (p.thin_line_sigma_px > 0.0 || p.wide_peak_ratio > 0.0);
   }
 
   void operator()() {
@@ -357,6 +358,7 @@ class Run {
     ws_.bottom.assign(static_cast<std::size_t>(w_), 0);
     ws_.brk.assign(static_cast<std::size_t>(w_), 0);
     ws_.bridged.assign(static_cast<std::size_t>(w_), 0);
+    ws_.trimmed.assign(static_cast<std::size_t>(w_), 0);
     if (p_.roll_path) {
       local_search();
       if (res_.roll_right_begin - res_.roll_left_end - 1 <= 2 * p_.strip_limit_margin_px) {
@@ -567,7 +569,8 @@ class Run {
   // but do not start a spline. Only columns with one candidate feed the linking.
   [[nodiscard]] bool two_candidates() const { return p_.roll_path.has_value(); }
   [[nodiscard]] bool thin(const Peak& pk) const {
-    return cfg_global_.want_width && pk.width_sq < p_.thin_line_sigma_px * p_.thin_line_sigma_px;
+    return p_.thin_line_sigma_px > 0.0 && cfg_global_.want_width &&
+           pk.width_sq < p_.thin_line_sigma_px * p_.thin_line_sigma_px;
   }
   [[nodiscard]] double pixel(int r, int c) const { return static_cast<double>(img_.template ptr<T>(r)[c]); }
 
@@ -594,6 +597,7 @@ class Run {
     ws_.raw1.assign(W, 0.0F);
     ws_.cand1.assign(W, kNaN);
     ws_.cand2.assign(W, kNaN);
+    ws_.wsq1.assign(W, 0.0F);
     ws_.ex_lo.assign(W, kEmptyTop);
     ws_.ex_hi.assign(W, 0);
     ws_.pc.clear();
@@ -622,6 +626,7 @@ class Run {
       const int centre = pk.significant ? static_cast<int>(std::lround(pk.row)) : a + pk.half_plateau;
       const int half = w + 1 + pk.half_plateau;
       if (pk.significant) ws_.cand1[c] = pk.row;
+      ws_.wsq1[c] = pk.width_sq;
       if (pk.significant && thin(pk)) {
         ws_.cand1[c] = kNaN;
         ws_.raw1[c] = -1.0F;  // marks a thin first peak; its brightness says nothing of the second
@@ -657,6 +662,7 @@ class Run {
           } else {
             if (p2.significant) ws_.cand2[c] = p2.row;
             competitor = p2.significant || raw2 >= 0.5 * ws_.raw1[c];
+            if (ws_.raw1[c] < 0.0F && p2.significant) ws_.wsq1[c] = p2.width_sq;
           }
         }
       }
@@ -672,7 +678,45 @@ class Run {
         ws_.pr.push_back(ws_.cand1[c]);
       }
     }
+    if (two && cfg_global_.want_width && p_.wide_peak_ratio > 0.0) drop_wide_peaks();
     d.columns_found += static_cast<int>(ws_.pc.size());
+  }
+
+  // A blob or a reflection touching the stripe merges with it into one peak, wider than the
+  // stripe next to it, whose centre of mass it pulls by a pixel or two. A one-candidate column
+  // whose squared width exceeds wide_peak_ratio^2 times the mean of the one-candidate columns
+  // kWideNear to kWideFar positions away on both sides (the wider side: where the stripe itself
+  // widens, a saturated stretch, the far side is as wide) is such a merge: it is no candidate (not
+  // re-detected by the gap stage either); the gap stage bridges it from the stripe on both sides.
+  void drop_wide_peaks() {
+    constexpr int kWideNear = 8, kWideFar = 20;
+    const double ratio_sq = p_.wide_peak_ratio * p_.wide_peak_ratio;
+    const int n = static_cast<int>(ws_.pc.size());
+    if (n < 2 * kWideFar) return;
+    ws_.wsum.assign(static_cast<std::size_t>(n + 1), 0.0);
+    for (int i = 0; i < n; ++i) ws_.wsum[i + 1] = ws_.wsum[i] + ws_.wsq1[ws_.pc[i]];
+    auto mean = [&](int a, int b) {  // indices [a, b], clipped; -1 if none
+      a = std::max(a, 0);
+      b = std::min(b, n - 1);
+      if (a > b || b - a + 1 < kWideFar - kWideNear) return -1.0;
+      return (ws_.wsum[b + 1] - ws_.wsum[a]) / (b - a + 1);
+    };
+    int k = 0;
+    for (int i = 0; i < n; ++i) {
+      const int c = ws_.pc[i];
+      const double l = mean(i - kWideFar, i - kWideNear), r = mean(i + kWideNear, i + kWideFar);
+      const double ref = l < 0 ? r : (r < 0 ? l : std::max(l, r));
+      if (ref > 0 && ws_.wsq1[c] > ratio_sq * ref) {
+        ws_.cand1[c] = std::numeric_limits<float>::quiet_NaN();
+        ws_.trimmed[c] = 1;
+        continue;
+      }
+      ws_.pc[k] = c;
+      ws_.pr[k] = ws_.pr[i];
+      ++k;
+    }
+    ws_.pc.resize(static_cast<std::size_t>(k));
+    ws_.pr.resize(static_cast<std::size_t>(k));
   }
 
   // ---- Tracking: kept splines continued into ambiguous columns -------------------------------
@@ -809,7 +853,6 @@ class Run {
     constexpr int kGap = 4, kEndFit = 8, kMaxTrim = 3;
     constexpr double kEndDeviationPx = 0.5;
     const int n = static_cast<int>(ws_.mc.size());
-    ws_.trimmed.assign(static_cast<std::size_t>(w_), 0);
     if (n < 2 * kEndFit || !two_candidates()) return;
     const int* mc = ws_.mc.data();
     const float* mr = ws_.mr.data();

@@ -32,6 +32,8 @@ bool ExtractionParams::validate(std::string* error) const {
     return fail(error, "side_contrast_fraction: expected a number in [0, 1]");
   if (!finite(thin_line_sigma_px) || thin_line_sigma_px < 0.0 || thin_line_sigma_px > 32.0)
     return fail(error, "thin_line_sigma_px: expected a number of px in [0, 32]");
+  if (!finite(wide_peak_ratio) || (wide_peak_ratio != 0.0 && (wide_peak_ratio < 1.0 || wide_peak_ratio > 10.0)))
+    return fail(error, "wide_peak_ratio: expected 0 (off) or a number in [1, 10]");
   if (roll_path && (!finite(roll_path->a) || !finite(roll_path->b) || !finite(roll_path->c)))
     return fail(error, "roll_path: expected finite coefficients a, b, c");
   if (roll_search_half_px < 1 || roll_search_half_px > 256)

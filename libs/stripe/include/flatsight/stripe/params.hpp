@@ -58,6 +58,13 @@ struct ExtractionParams {
   /// narrowest stripe expected (a Gaussian stripe of sigma s measures about sqrt(s^2 + 1/12) px:
   /// the emulator's default, sigma 1.2 px, 1.2). 0 disables the test.
   double thin_line_sigma_px = 0.9;
+  /// With a roll path: a blob or reflection touching the stripe merges with it into one peak wider
+  /// than the stripe beside it, whose centre of mass it pulls by a pixel or two. A one-candidate
+  /// column whose RMS width exceeds this times the mean width (in squares) of the one-candidate
+  /// columns 8-20 positions away on each side (the wider side: where the stripe itself widens,
+  /// the far side is as wide) is no candidate (the gap stage bridges it from the stripe on both
+  /// sides). 0 disables the test.
+  double wide_peak_ratio = 1.2;
 
   // ---- Steps 2-3: roll-path stripe and local (trapezoidal) search ---------------------------
   /// The roll-path characterisation; without one the whole image is searched (steps 1 and 5 only).

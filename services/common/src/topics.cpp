@@ -44,6 +44,14 @@ Common common_of(TopicQos kind) {
   return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 32};
 }
 
+// Data sharing for frames only. Fast DDS' default (DataSharingQosPolicy AUTO) put every topic of a
+// bounded type through it as well: speed, strip profiles, flatness profiles, health, commands.
+// With Fast DDS 2.9 the data-sharing pool of the acquisition's reliable speed writer ran dry now
+// and then, a few seconds after it started or after a peer's restart: from then on every write()
+// answered RETCODE_OUT_OF_RESOURCES (all 50 samples a second, counted in the acquisition's
+// write_failures), the integration got no speed and flagged every profile speed missing until the
+// acquisition was restarted (system_faults_kill, 3 of 28 runs; docs/deployment.md "Faults"). These
+// samples are small; the shared-memory transport carries them from a pool of the writer's own.
 }  // namespace
 
 DataWriterQos writer_qos(TopicQos kind) {
@@ -67,6 +75,8 @@ DataWriterQos writer_qos(TopicQos kind) {
     qos.data_sharing().automatic();
     qos.endpoint().history_memory_policy =
         eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  } else {
+    qos.data_sharing().off();  // frames only: see the note above writer_qos
   }
   if (kind == TopicQos::kHealth) {
     qos.liveliness().kind = AUTOMATIC_LIVELINESS_QOS;
@@ -87,6 +97,8 @@ DataReaderQos reader_qos(TopicQos kind) {
     qos.data_sharing().automatic();
     qos.endpoint().history_memory_policy =
         eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+  } else {
+    qos.data_sharing().off();
   }
   if (kind == TopicQos::kHealth) {
     qos.liveliness().kind = AUTOMATIC_LIVELINESS_QOS;

@@ -6,3 +6,7 @@ flatsight_add_test(NAME service_common_cdr SOURCES cdr_test.cpp
 flatsight_add_test(NAME service_acquisition_recording_player SOURCES recording_player_test.cpp
   LIBS flatsight::dds flatsight::recording LABELS service)
 target_include_directories(service_acquisition_recording_player PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+# The topics' QoS (services/common/src/topics.cpp): data sharing for frames only, and what a
+# writer of each maps in /dev/shm.
+flatsight_add_test(NAME service_common_topics SOURCES topics_test.cpp
+  LIBS flatsight::dds flatsight_test_support LABELS service)

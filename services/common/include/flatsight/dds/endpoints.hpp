@@ -11,6 +11,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <cstdio>
 #include <mutex>
 #include <optional>
 #include <stdexcept>
@@ -25,6 +26,17 @@
 
 namespace flatsight::dds {
 
+/// The name of a Fast DDS return code (eprosima::fastrtps::types::ReturnCode_t), for messages.
+inline const char* return_code_name(std::uint32_t code) {
+  static const char* const kNames[] = {"RETCODE_OK", "RETCODE_ERROR", "RETCODE_UNSUPPORTED",
+                                       "RETCODE_BAD_PARAMETER", "RETCODE_PRECONDITION_NOT_MET",
+                                       "RETCODE_OUT_OF_RESOURCES", "RETCODE_NOT_ENABLED",
+                                       "RETCODE_IMMUTABLE_POLICY", "RETCODE_INCONSISTENT_POLICY",
+                                       "RETCODE_ALREADY_DELETED", "RETCODE_TIMEOUT", "RETCODE_NO_DATA",
+                                       "RETCODE_ILLEGAL_OPERATION", "RETCODE_NOT_ALLOWED_BY_SECURITY"};
+  return code < sizeof(kNames) / sizeof(kNames[0]) ? kNames[code] : "an unknown return code";
+}
+
 /// Writes samples of `PubSubT::type` on one topic with the QoS of that topic.
 template <typename PubSubT>
 class Writer {
@@ -33,7 +45,7 @@ class Writer {
 
   /// Throws std::runtime_error when the topic or writer cannot be created (start-up only).
   Writer(Participant& participant, const std::string& topic_name)
-      : participant_(participant) {
+      : participant_(participant), topic_name_(topic_name) {
     auto* topic = participant.topic<PubSubT>(topic_name);
     if (topic == nullptr) throw std::runtime_error("cannot create DDS topic " + topic_name);
     writer_ = participant.publisher()->create_datawriter(topic, writer_qos(qos_of(topic_name)),
@@ -44,15 +56,43 @@ class Writer {
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
 
-  /// Publishes one sample. Returns false (and counts it) if DDS refused it.
+  /// Publishes one sample. Returns false (and counts it) if DDS refused it; the 1st, 10th,
+  /// 100th ... refusal is said on stderr with DDS' return code and the topic. An exception from
+  /// DDS is such a refusal too (Fast DDS 2.9 throws boost::interprocess::interprocess_exception
+  /// when a reader process was killed holding a lock of the shared memory it notifies): the
+  /// writing process goes on instead of terminating.
   bool write(const Sample& sample) {
-    if (writer_->write(const_cast<Sample*>(&sample))) {
-      ++written_;
-      return true;
+    std::uint32_t code = 0;
+    std::string what;
+    try {
+      const auto rc = writer_->write(const_cast<Sample*>(&sample), eprosima::fastrtps::rtps::InstanceHandle_t());
+      if (rc == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
+        ++written_;
+        return true;
+      }
+      code = rc();
+    } catch (const std::exception& e) {
+      code = kException;
+      what = e.what();
     }
-    ++failed_;
+    const std::uint64_t n = ++failed_;
+    last_error_.store(code);
+    if (n == 1 || n == 10 || n == 100 || n == 1000 || n % 10000 == 0) {
+      if (code == kException) {
+        std::fprintf(stderr, "flatsight: DDS failed writing a sample on %s: %s (%llu refused so far)\n",
+                     topic_name_.c_str(), what.c_str(), static_cast<unsigned long long>(n));
+      } else {
+        std::fprintf(stderr, "flatsight: DDS refused a sample on %s: %s (%llu refused so far)\n",
+                     topic_name_.c_str(), return_code_name(code), static_cast<unsigned long long>(n));
+      }
+    }
     return false;
   }
+  /// last_error() of a write that threw.
+  static constexpr std::uint32_t kException = 0xffffffffU;
+  /// DDS' return code of the last refused write (eprosima::fastrtps::types::ReturnCode_t values;
+  /// kException: it threw), 0: none.
+  std::uint32_t last_error() const { return last_error_.load(); }
 
   /// Number of readers currently matched.
   int matched() const { return listener_.matched.load(); }
@@ -79,10 +119,12 @@ class Writer {
   };
 
   Participant& participant_;
+  std::string topic_name_;
   Listener listener_;
   eprosima::fastdds::dds::DataWriter* writer_ = nullptr;
   std::atomic<std::uint64_t> written_{0};
   std::atomic<std::uint64_t> failed_{0};
+  std::atomic<std::uint32_t> last_error_{0};
 };
 
 /// A received sample and when it arrived (CLOCK_MONOTONIC ns, for latency statistics).

@@ -623,7 +623,7 @@ class Run {
       const Peak pk = detail::evaluate_peak<T>(img_, c, a, raw, cfg_global_, d.pixels_read);
       ws_.raw1[c] = static_cast<float>(raw);
       ws_.bg1[c] = static_cast<float>(raw - pk.contrast);
-      const int centre = pk.significant ? static_cast<int>(std::lround(pk.row)) : a + pk.half_plateau;
+      const int centre = pk.significant ? static_cast<int>(pk.row + 0.5F) : a + pk.half_plateau;  // row >= 0
       const int half = w + 1 + pk.half_plateau;
       if (pk.significant) ws_.cand1[c] = pk.row;
       ws_.wsq1[c] = pk.width_sq;

@@ -36,6 +36,7 @@ struct PeakConfig {
   alignas(16) std::uint8_t mask_b[48] = {};
   alignas(16) std::int16_t win_one[16] = {};
   alignas(16) std::int16_t win_k[16] = {};
+  alignas(16) std::int16_t win_k2[16] = {};
 
   static PeakConfig from(const ExtractionParams& p, double white) {
     PeakConfig c;
@@ -53,6 +54,7 @@ struct PeakConfig {
       for (int k = 3; k <= 2 * w + 3; ++k) {
         c.win_one[k] = 1;
         c.win_k[k] = static_cast<std::int16_t>(k);
+        c.win_k2[k] = static_cast<std::int16_t>(k * k);
       }
     }
     return c;
@@ -206,8 +208,30 @@ inline Peak evaluate_peak_u8(const std::uint8_t* base, std::size_t step, int arg
   pixels_read += 2 * w + 1;
   out = centre_of_mass(v, w, m0, m1, arg, cfg, out);
   if (cfg.want_width && out.significant) {
-    const double floor = std::min(sum_a, sum_b) / static_cast<double>(n_a);
-    out.width_sq = peak_width_sq(g, arg - reach, arg - reach, arg + reach, out.row, w, floor);
+    // peak_width_sq() on n * (I - floor)+ of the span: the lanes of the rows within w + 0.5 of
+    // the row, then multiply-adds with the weights 1, k, k^2 (n * 255 and 15^2 fit in 16 bits).
+    const double y = out.row - (arg - w - 3);  // the row in lane coordinates
+    const double lo_edge = y - w - 0.5, hi_edge = y + w + 0.5;  // ceil and floor without a libm call
+    int k0 = static_cast<int>(lo_edge), k1 = static_cast<int>(hi_edge);
+    k0 += k0 < lo_edge ? 1 : 0;
+    k1 -= k1 > hi_edge ? 1 : 0;
+    const __m128i lane_lo = _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7), lane_hi = _mm_setr_epi16(8, 9, 10, 11, 12, 13, 14, 15);
+    const __m128i klo = _mm_set1_epi16(static_cast<short>(k0 - 1)), khi = _mm_set1_epi16(static_cast<short>(k1 + 1));
+    auto in_window = [&](__m128i lane) { return _mm_and_si128(_mm_cmpgt_epi16(lane, klo), _mm_cmplt_epi16(lane, khi)); };
+    const __m128i fl = _mm_set1_epi16(static_cast<short>(2 * std::min(sum_a, sum_b)));  // n = 2 n_a
+    const __m128i ulo = _mm_and_si128(
+        in_window(lane_lo), _mm_max_epi16(_mm_sub_epi16(_mm_mullo_epi16(_mm_unpacklo_epi8(span, z), vn), fl), z));
+    const __m128i uhi = _mm_and_si128(
+        in_window(lane_hi), _mm_max_epi16(_mm_sub_epi16(_mm_mullo_epi16(_mm_unpackhi_epi8(span, z), vn), fl), z));
+    const __m128i sq_lo = _mm_mullo_epi16(lane_lo, lane_lo), sq_hi = _mm_mullo_epi16(lane_hi, lane_hi);
+    auto moment = [&](__m128i wlo, __m128i whi) {
+      return static_cast<double>(hsum_epi32(_mm_add_epi32(_mm_madd_epi16(ulo, wlo), _mm_madd_epi16(uhi, whi))));
+    };
+    const double s0 = moment(_mm_set1_epi16(1), _mm_set1_epi16(1));
+    if (s0 > 0.0) {
+      const double s1 = moment(lane_lo, lane_hi), s2 = moment(sq_lo, sq_hi);
+      out.width_sq = static_cast<float>(std::max(0.0, (s2 - 2.0 * y * s1) / s0 + y * y));
+    }
   }
   return out;
 }

@@ -78,6 +78,27 @@ TEST_CASE("thin stray segments as bright as a saturated stripe are not followed"
   CHECK(a.found_fraction() >= 0.98);   // extraction accuracy goal
 }
 
+TEST_CASE("blobs touching the stripe do not pull it off by a pixel", "[stripe][stray]") {
+  const auto& split = sim::stray_evaluation_split();
+  const AccuracyStats a = run("stray_blobs", split.heldout_seeds, 3, 2);
+  INFO("found " << a.found_fraction() << ", rms " << a.rms_px() << " px, over 1 px " << a.over_1px_percent()
+                << " %, false " << a.false_points);
+  CHECK(a.over_1px_percent() <= 0.2);  // extraction accuracy goal (the extraction before wide_peak_ratio: 0.37 %)
+  CHECK(a.found_fraction() >= 0.98);   // extraction accuracy goal
+  CHECK(a.false_points == 0);
+}
+
+TEST_CASE("every stray kind with laser gaps and a saturated stripe: followed across the gaps", "[stripe][stray]") {
+  const auto& split = sim::stray_evaluation_split();
+  const AccuracyStats a = run("stray_combined", split.heldout_seeds, 3, 2);
+  INFO("found " << a.found_fraction() << ", rms " << a.rms_px() << " px, over 1 px " << a.over_1px_percent()
+                << " %, bridged > 2 px " << a.bridged_over_2px << " of " << a.bridged << ", false "
+                << a.false_points);
+  CHECK(a.found_fraction() >= 0.90);  // goal 0.98 (not met, docs/extraction.md); 4a461e5 on the held-out set: 0.80
+  CHECK(a.false_points == 0);         // extraction accuracy goal
+  CHECK(a.bridged_over_2px_percent() <= 1.0);  // extraction accuracy goal
+}
+
 TEST_CASE("held-out stray light (slanted, dashed segments; every kind at once): wrong links stay rare", "[stripe][stray]") {
   const auto& split = sim::stray_evaluation_split();
   for (const auto& name : split.heldout_families) {

@@ -2,6 +2,9 @@
 
 #include <fastdds/dds/core/policy/QosPolicies.hpp>
 
+#include <cstdlib>
+#include <string>
+
 namespace flatsight::dds {
 
 using namespace eprosima::fastdds::dds;
@@ -54,6 +57,14 @@ Common common_of(TopicQos kind) {
 // samples are small; the shared-memory transport carries them from a pool of the writer's own.
 }  // namespace
 
+bool frames_data_sharing() {
+  static const bool on = [] {
+    const char* v = std::getenv("FLATSIGHT_FRAMES_DATA_SHARING");
+    return v == nullptr || std::string(v) != "off";
+  }();
+  return on;
+}
+
 DataWriterQos writer_qos(TopicQos kind) {
   DataWriterQos qos = DATAWRITER_QOS_DEFAULT;
   const Common c = common_of(kind);
@@ -72,7 +83,11 @@ DataWriterQos writer_qos(TopicQos kind) {
     // Frames are up to 8 MiB: fragmented asynchronously over UDP, through data sharing on one
     // host when the type allows it.
     qos.publish_mode().kind = ASYNCHRONOUS_PUBLISH_MODE;
-    qos.data_sharing().automatic();
+    if (frames_data_sharing()) {
+      qos.data_sharing().automatic();
+    } else {
+      qos.data_sharing().off();
+    }
     qos.endpoint().history_memory_policy =
         eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
   } else {
@@ -94,7 +109,11 @@ DataReaderQos reader_qos(TopicQos kind) {
   qos.history().kind = KEEP_LAST_HISTORY_QOS;
   qos.history().depth = c.depth;
   if (kind == TopicQos::kFrames) {
-    qos.data_sharing().automatic();
+    if (frames_data_sharing()) {
+      qos.data_sharing().automatic();
+    } else {
+      qos.data_sharing().off();
+    }
     qos.endpoint().history_memory_policy =
         eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
   } else {

@@ -43,8 +43,10 @@ TEST_CASE("data sharing is on for frames only, in the QoS of every topic class",
     CHECK(fsdds::writer_qos(kind).data_sharing().kind() == DataSharingKind::OFF);
     CHECK(fsdds::reader_qos(kind).data_sharing().kind() == DataSharingKind::OFF);
   }
-  CHECK(fsdds::writer_qos(fsdds::TopicQos::kFrames).data_sharing().kind() == DataSharingKind::AUTO);
-  CHECK(fsdds::reader_qos(fsdds::TopicQos::kFrames).data_sharing().kind() == DataSharingKind::AUTO);
+  // Frames: data sharing unless $FLATSIGHT_FRAMES_DATA_SHARING is "off".
+  const auto frames = fsdds::frames_data_sharing() ? DataSharingKind::AUTO : DataSharingKind::OFF;
+  CHECK(fsdds::writer_qos(fsdds::TopicQos::kFrames).data_sharing().kind() == frames);
+  CHECK(fsdds::reader_qos(fsdds::TopicQos::kFrames).data_sharing().kind() == frames);
 }
 
 TEST_CASE("writers of bounded types other than frames map no data-sharing pool; the frame writer does",
@@ -68,10 +70,11 @@ TEST_CASE("writers of bounded types other than frames map no data-sharing pool; 
     CHECK_FALSE(std::filesystem::exists(pool_file(*w)));
     CHECK(w->get_qos().data_sharing().kind() == DataSharingKind::OFF);
   }
-  // The check above can fail: the frame writer, which keeps data sharing, has its pool.
+  // The check above can fail: the frame writer, which keeps data sharing, has its pool (none when
+  // $FLATSIGHT_FRAMES_DATA_SHARING is "off").
   fsdds::Writer<fsdds::FrameTypeSupport> frames(*participant, fsdds::kFramesTopic);
   INFO(pool_file(*frames.get()));
-  CHECK(std::filesystem::exists(pool_file(*frames.get())));
+  CHECK(std::filesystem::exists(pool_file(*frames.get())) == fsdds::frames_data_sharing());
 }
 
 TEST_CASE("a refused write is named by its Fast DDS return code", "[service][topics]") {

@@ -33,6 +33,10 @@ enum class TopicQos {
 /// The QoS class of a flatsight topic name; kStream for unknown names.
 TopicQos qos_of(const std::string& topic_name);
 
+/// Whether frames go through Fast DDS data sharing on one host: yes unless
+/// $FLATSIGHT_FRAMES_DATA_SHARING is "off" (read once). Every other topic never does.
+bool frames_data_sharing();
+
 eprosima::fastdds::dds::DataWriterQos writer_qos(TopicQos kind);
 eprosima::fastdds::dds::DataReaderQos reader_qos(TopicQos kind);
 

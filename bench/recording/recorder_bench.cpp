@@ -47,6 +47,7 @@ struct Options {
   int dds_frames = 16;
   int domain = -1;
   int publisher_rt_priority = 20;
+  int direct_io = 0;
   std::string out;
   std::string work_dir;
 };
@@ -67,6 +68,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 4096))
       ->capture_default_str();
   app.add_option("--domain", o.domain, "DDS domain (default: 150 + pid % 50)");
+  app.add_option("--direct-io", o.direct_io, "the recorder's file.direct_io (1: O_DIRECT, 0: through the page cache)")
+      ->check(CLI::Range(0, 1))
+      ->capture_default_str();
   app.add_option("--publisher-rt-priority", o.publisher_rt_priority,
                  "SCHED_FIFO priority of this publisher, as flatsight-acquisition.service runs the camera's publisher "
                  "(0: normal scheduling; the recorder always runs at normal scheduling, started before)")
@@ -83,7 +87,8 @@ int main(int argc, char** argv) {
   const std::string recordings = o.work_dir + "/recordings";
   const std::string config = o.work_dir + "/recorder.yaml";
   std::ofstream(config) << "recordings_dir: " << recordings << "\nmin_free_mb: 0\ncompression:\n  workers: " << o.workers
-                        << "\nqueue:\n  dds_frames: " << o.dds_frames << "\n";
+                        << "\nqueue:\n  dds_frames: " << o.dds_frames << "\nfile:\n  direct_io: " << (o.direct_io ? "true" : "false")
+                        << "\n";
   const std::map<std::string, std::string> env = {{"FLATSIGHT_DOMAIN", std::to_string(o.domain)},
                                                   {"FLATSIGHT_DDS_PROFILES", o.profiles}};
   fs::testing::Process recorder({o.recorder, "--config", config}, env);
@@ -119,7 +124,7 @@ int main(int argc, char** argv) {
     return health;
   };
   const std::vector<std::string> where = {"dropped_dds_lost", "frames_seq_missing", "dropped_dds_queue", "dropped_serialise", "dropped_queue",
-                                          "frames_raw_behind", "frames_raw_taken"};
+                                          "frames_raw_behind", "frames_raw_taken", "buffers_allocated", "handover_max_us"};
   const double memcpy_s = fs::bench::memcpy_seconds(frames.front().pixels().size());
   if (!command_out.wait_for_readers(1, 30s) || !frame_out.wait_for_readers(1, 30s) ||
       !speed_out.wait_for_readers(1, 30s)) {
@@ -214,7 +219,7 @@ int main(int argc, char** argv) {
       const std::string key = "recorder/" + w;
       const auto a = health_after.count(key) ? health_after.at(key) : 0;
       const auto b = health_before.count(key) ? health_before.at(key) : 0;
-      split[w] = a - b;
+      split[w] = w == "handover_max_us" ? a : a - b;  // a maximum since the recorder started
     }
     fs::recording::McapReader reader;
     const auto opened = reader.open(stopped.file().to_string());
@@ -272,6 +277,7 @@ int main(int argc, char** argv) {
                        {"memcpy_us", memcpy_s * 1e6},
                        {"workers", o.workers},
                        {"publisher_rt_priority", o.publisher_rt_priority},
+                       {"direct_io", o.direct_io != 0},
                        {"dds_frames", o.dds_frames},
                        {"cores", std::thread::hardware_concurrency()},
                        {"runs", runs}};

@@ -29,6 +29,7 @@ file:
   chunk_size_kb: 4096         # a crash loses at most the chunk being filled
   fsync: none                 # none | every_chunk (a power loss then loses at most that chunk)
   drop_behind: true           # write the file out and drop it from the page cache behind the writer
+  direct_io: false            # O_DIRECT where the file system allows: less CPU, but each chunk waits for the disk
 
 calibration: ""               # calibration file recorded as flatsight.calibration (e.g. calibration.yaml)
 configs: {}                   # service: configuration file, each recorded as flatsight.config.<service>

@@ -5,9 +5,13 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <new>
 #include <vector>
+
+#include <zlib.h>
 
 #include "mcap_format.hpp"
 
@@ -98,20 +102,109 @@ struct McapWriter::State {
     return status;
   }
 
-  McapStatus put(std::span<const std::uint8_t> bytes) {
+  /// Appends `bytes` to the file (direct: to the staging buffer, until commit()). `bytes_crc`:
+  /// their CRC32 when the caller has it already (a chunk's records), so that they are not run
+  /// through the CRC a second time (combined with zlib's crc32_combine instead).
+  McapStatus put(std::span<const std::uint8_t> bytes, const std::uint32_t* bytes_crc = nullptr) {
     if (!status.ok()) return status;
-    crc = mcap::crc32_update(crc, bytes);
+    crc = bytes_crc != nullptr ? static_cast<std::uint32_t>(::crc32_combine(crc, *bytes_crc, static_cast<z_off_t>(bytes.size())))
+                               : mcap::crc32_update(crc, bytes);
+    if (direct) {
+      stage_append(bytes);
+      pos += bytes.size();
+      return status;
+    }
+    return write_all(fd, bytes.data(), bytes.size(), nullptr);
+  }
+
+  /// write() until every byte is written; pos advances by what was written. `at`: pwrite there.
+  McapStatus write_all(int to, const std::uint8_t* data, std::size_t size, const std::uint64_t* at) {
     std::size_t done = 0;
-    while (done < bytes.size()) {
-      const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    while (done < size) {
+      const ssize_t n = at != nullptr ? ::pwrite(to, data + done, size - done, static_cast<off_t>(*at + done))
+                                      : ::write(to, data + done, size - done);
       if (n < 0) {
         if (errno == EINTR) continue;
         return fail(McapError::io, std::string("write failed: ") + std::strerror(errno));
       }
       done += static_cast<std::size_t>(n);
-      pos += static_cast<std::uint64_t>(n);
+      if (at == nullptr) pos += static_cast<std::uint64_t>(n);
     }
     return status;
+  }
+
+  // Direct I/O (McapWriterOptions::direct_io): the file's bytes from stage_start (a multiple of
+  // kAlign) to pos wait in `stage` (kAlign-aligned memory) until commit(), at the end of every call
+  // that wrote records. commit() writes the whole kAlign blocks through `dfd` (O_DIRECT: no copy
+  // into the page cache, whose cost per byte was most of the writer's CPU) and the last partial
+  // block through `fd` (the page cache), so that the file holds every byte up to pos, as without
+  // direct I/O; the next commit() writes that block again, whole, through `dfd`.
+  static constexpr std::size_t kAlign = 4096;
+  bool direct = false;
+  int dfd = -1;
+  std::uint8_t* stage = nullptr;
+  std::size_t stage_size = 0, stage_capacity = 0;
+  std::uint64_t stage_start = 0;
+
+  void stage_append(std::span<const std::uint8_t> bytes) {
+    if (stage_size + bytes.size() > stage_capacity) {
+      std::size_t capacity = std::max<std::size_t>(stage_capacity * 2, 8u << 20);
+      while (capacity < stage_size + bytes.size()) capacity *= 2;
+      void* grown = nullptr;
+      if (::posix_memalign(&grown, kAlign, capacity) != 0) throw std::bad_alloc();
+      if (stage_size > 0) std::memcpy(grown, stage, stage_size);
+      std::free(stage);
+      stage = static_cast<std::uint8_t*>(grown);
+      stage_capacity = capacity;
+    }
+    if (!bytes.empty()) std::memcpy(stage + stage_size, bytes.data(), bytes.size());
+    stage_size += bytes.size();
+  }
+
+  McapStatus commit() {
+    if (!direct || !status.ok() || stage_size == 0) return status;
+    const std::size_t whole = stage_size / kAlign * kAlign;
+    std::size_t done = 0;
+    while (done < whole) {
+      const ssize_t n = ::pwrite(dfd, stage + done, whole - done, static_cast<off_t>(stage_start + done));
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0 && errno == EINVAL) break;  // this file system takes no direct I/O after all
+      if (n < 0) return fail(McapError::io, std::string("write failed: ") + std::strerror(errno));
+      if (n == 0 || static_cast<std::size_t>(n) % kAlign != 0) {
+        done += static_cast<std::size_t>(n);
+        break;  // a short write of a partial block: the rest goes through the page cache
+      }
+      done += static_cast<std::size_t>(n);
+    }
+    if (done < whole) {
+      // From here on without direct I/O: what is staged goes through the page cache.
+      const std::uint64_t at = stage_start + done;
+      if (!write_all(fd, stage + done, stage_size - done, &at).ok()) return status;
+      end_direct();
+      return status;
+    }
+    const std::uint64_t tail_at = stage_start + whole;
+    if (!write_all(fd, stage + whole, stage_size - whole, &tail_at).ok()) return status;
+    std::memmove(stage, stage + whole, stage_size - whole);
+    stage_size -= whole;
+    stage_start = tail_at;
+    return status;
+  }
+
+  void end_direct() {
+    direct = false;
+    if (dfd >= 0) ::close(dfd);
+    dfd = -1;
+    std::free(stage);
+    stage = nullptr;
+    stage_size = stage_capacity = 0;
+    // The buffered descriptor writes on at the end of the file.
+    ::lseek(fd, static_cast<off_t>(pos), SEEK_SET);
+  }
+
+  ~State() {
+    if (dfd >= 0) ::close(dfd);
+    std::free(stage);
   }
 
   /// drop_behind: every 8 MiB, writeback of the new bytes starts and the pages before the last
@@ -119,7 +212,7 @@ struct McapWriter::State {
   std::uint64_t dropped_to = 0, flushed_to = 0;
   void drop_behind() {
     constexpr std::uint64_t kStep = 8u << 20, kKeep = 16u << 20;
-    if (!options.drop_behind || pos - flushed_to < kStep) return;
+    if (direct || !options.drop_behind || pos - flushed_to < kStep) return;
     ::sync_file_range(fd, static_cast<off64_t>(flushed_to), static_cast<off64_t>(pos - flushed_to),
                       SYNC_FILE_RANGE_WRITE);
     flushed_to = pos;
@@ -146,7 +239,8 @@ struct McapWriter::State {
     e.u64(chunk_start);
     e.u64(chunk_end);
     e.u64(chunk.size());
-    e.u32(mcap::crc32_update(0, chunk));
+    const std::uint32_t records_crc = mcap::crc32_update(0, chunk);
+    e.u32(records_crc);
     e.str("");
     e.u64(chunk.size());
     const std::size_t head = out.size();
@@ -172,8 +266,9 @@ struct McapWriter::State {
     }
     ci.index_length = indexes.size();
     put(std::span<const std::uint8_t>(out).first(head));
-    put(chunk);
+    put(chunk, &records_crc);
     put(indexes);
+    commit();
     if (!status.ok()) return status;
     chunk_indexes.push_back(std::move(ci));
     chunk.clear();
@@ -209,13 +304,20 @@ McapStatus McapWriter::open(const std::string& path, const McapWriterOptions& op
     s_->status = {McapError::io, 0, path + ": cannot create: " + std::strerror(errno)};
     return s_->status;
   }
+  if (s_->options.direct_io) {
+    // A file system without direct I/O (tmpfs before Linux 6.6, some network ones) refuses the
+    // flag here (or at the first write): the file is then written through the page cache.
+    s_->dfd = ::open(path.c_str(), O_WRONLY | O_DIRECT | O_CLOEXEC);
+    s_->direct = s_->dfd >= 0;
+  }
   std::vector<std::uint8_t> out(mcap::kMagic.begin(), mcap::kMagic.end());
   Encoder e(out);
   const auto at = e.begin_record(mcap::kHeader);
   e.str(s_->options.profile);
   e.str(s_->options.library);
   e.end_record(at);
-  return s_->put(out);
+  s_->put(out);
+  return s_->commit();
 }
 
 McapStatus McapWriter::add_schema_with_id(std::uint16_t id, std::string_view name,
@@ -233,7 +335,8 @@ McapStatus McapWriter::add_schema_with_id(std::uint16_t id, std::string_view nam
   std::vector<std::uint8_t> out;
   Encoder e(out);
   encode_schema(e, s_->schemas.back());
-  return s_->put(out);
+  s_->put(out);
+  return s_->commit();
 }
 
 std::uint16_t McapWriter::add_schema(std::string_view name, std::string_view encoding,
@@ -262,7 +365,8 @@ McapStatus McapWriter::add_channel_with_id(std::uint16_t id, std::uint16_t schem
   std::vector<std::uint8_t> out;
   Encoder e(out);
   encode_channel(e, s_->channels.back());
-  return s_->put(out);
+  s_->put(out);
+  return s_->commit();
 }
 
 std::uint16_t McapWriter::add_channel(std::uint16_t schema_id, std::string_view topic,
@@ -297,7 +401,10 @@ McapStatus McapWriter::write(std::uint16_t channel_id, std::uint32_t sequence,
   if (s.message_count == 0 || log_time_ns > s.end_time) s.end_time = log_time_ns;
   ++s.message_count;
   ++s.channel_counts[channel_id];
-  if (!s.options.use_chunks) return s.put(loose);
+  if (!s.options.use_chunks) {
+    s.put(loose);
+    return s.commit();
+  }
   if (s.chunk_messages == 0 || log_time_ns < s.chunk_start) s.chunk_start = log_time_ns;
   if (s.chunk_messages == 0 || log_time_ns > s.chunk_end) s.chunk_end = log_time_ns;
   ++s.chunk_messages;
@@ -317,7 +424,8 @@ McapStatus McapWriter::add_metadata(std::string_view name,
   e.string_map(entries);
   e.end_record(at);
   s_->metadata_indexes.push_back({s_->pos, out.size(), std::string(name)});
-  return s_->put(out);
+  s_->put(out);
+  return s_->commit();
 }
 
 McapStatus McapWriter::close() {
@@ -416,7 +524,9 @@ McapStatus McapWriter::close() {
     out[out.size() - 4 + i] = static_cast<std::uint8_t>(summary_crc >> (8 * i));
   e.bytes(mcap::kMagic);
   s.put(out);
+  s.commit();
   if (s.options.fsync == FsyncPolicy::every_chunk) s.sync();
+  if (s.direct) s.end_direct();
   if (::close(s.fd) != 0 && s.status.ok())
     s.fail(McapError::io, std::string("close failed: ") + std::strerror(errno));
   s.fd = -1;

@@ -70,6 +70,7 @@ bool load_config(const std::string& path, const std::vector<std::string>& topics
                          ? recording::FsyncPolicy::every_chunk
                          : recording::FsyncPolicy::none;
     r.writer.drop_behind = file.boolean("drop_behind", r.writer.drop_behind);
+    r.writer.direct_io = file.boolean("direct_io", r.writer.direct_io);
 
     r.calibration_file = relative_to(base, config.string("calibration", ""));
     const auto configs = config.section("configs");

@@ -1,5 +1,6 @@
 // flatsight-recorder: the configured topics into MCAP files, toggled on flatsight/recorder/command,
 // reporting on flatsight/recorder/status; plays a recording back as camera and velocimeter.
+#include <malloc.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -53,6 +54,7 @@ class Feed {
   virtual std::uint64_t dds_queue_dropped() const = 0;  ///< the reader's queue full (this feed's thread behind)
   virtual std::uint64_t serialise_failed() const = 0;   ///< not serialisable back to CDR (frames: not taken)
   virtual std::uint64_t seq_missing() const { return 0; }  ///< frames: skipped in the frames' seq
+  virtual std::int64_t handover_max_us() const { return 0; }  ///< frames: the longest wait of DDS's thread on the recorder
   virtual std::uint64_t received() const = 0;
   virtual std::size_t high_water() const = 0;
 };
@@ -144,6 +146,7 @@ class FrameFeed : public Feed {
   std::uint64_t serialise_failed() const override { return listener_.failed.load(); }
   std::uint64_t received() const override { return listener_.received.load(); }
   std::size_t high_water() const override { return 0; }
+  std::int64_t handover_max_us() const override { return listener_.handover_max_ns.load() / 1000; }
 
  private:
   struct Listener : eprosima::fastdds::dds::DataReaderListener {
@@ -164,14 +167,20 @@ class FrameFeed : public Feed {
           const bool frame = rec::parse_frame_cdr(sample.bytes, layout, nullptr);
           if (frame) {
             recorder.frame_size_seen(sample.bytes.size());
-            // A frame's seq rises by 1: what it skips never reached this reader, whether or not DDS
-            // reported it lost (a data-sharing sample overwritten before it was taken is not).
-            if (have_seq && layout.seq > last_seq + 1) seq_missing += layout.seq - last_seq - 1;
-            have_seq = true;
-            last_seq = layout.seq;
+            // A frame's seq rises by 1 from each writer (camera): what it skips never reached this
+            // reader, whether or not DDS reported it lost (a data-sharing sample overwritten before
+            // it was taken is not). A seq going back (the camera restarted) starts again.
+            const auto writer = info.sample_identity.writer_guid();
+            const auto last = last_seq.find(writer);
+            if (last != last_seq.end() && layout.seq > last->second + 1) seq_missing += layout.seq - last->second - 1;
+            last_seq[writer] = layout.seq;
           }
-          if (!recorder.wants(topic)) continue;
-          recorder.submit(topic, std::move(sample.bytes), fs::common::wall_clock_ns(), frame ? layout.stamp_ns : 0);
+          const std::int64_t t0 = fs::common::monotonic_ns();
+          if (recorder.wants(topic)) {
+            recorder.submit(topic, std::move(sample.bytes), fs::common::wall_clock_ns(), frame ? layout.stamp_ns : 0);
+          }
+          const std::int64_t waited = fs::common::monotonic_ns() - t0;
+          if (waited > handover_max_ns.load(std::memory_order_relaxed)) handover_max_ns.store(waited, std::memory_order_relaxed);
         }
       } catch (...) {
         ++failed;
@@ -183,9 +192,9 @@ class FrameFeed : public Feed {
     std::string topic;
     rec::Recorder& recorder;
     rec::CdrFrame sample;
-    bool have_seq = false;
-    std::uint64_t last_seq = 0;
+    std::map<eprosima::fastrtps::rtps::GUID_t, std::uint64_t> last_seq;  // per writer
     std::atomic<std::uint64_t> received{0}, lost{0}, failed{0}, seq_missing{0};
+    std::atomic<std::int64_t> handover_max_ns{0};  // the longest hand-over to the recorder (its locks)
   };
 
   fs::dds::Participant& participant_;
@@ -377,6 +386,12 @@ std::string host_name() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Frame buffers freed go back to malloc's heap and stay there, faulted in, for the next frames:
+  // a 1.3 MB frame allocated afresh (mmap, then a page fault per 4 KiB) took DDS's thread
+  // milliseconds here, and frames were overwritten in DDS meanwhile. The heap stays bounded by the
+  // queues' bound (docs/recording.md, Memory).
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
   fs::dds::TerminationSignals signals;
   CLI::App app{"flatsight-recorder: records flatsight topics (default flatsight/frames and flatsight/speed) into "
                "MCAP files in its recordings directory, frames compressed to zlib streams on worker threads. "
@@ -477,6 +492,10 @@ int main(int argc, char** argv) {
       for (const auto& [t, f] : feeds) seq_missing += f->seq_missing();
       h.set_counter("dropped_dds_lost", dds_lost);
       h.set_counter("frames_seq_missing", seq_missing);
+      std::int64_t handover = 0;
+      for (const auto& [t, f] : feeds) handover = std::max(handover, f->handover_max_us());
+      h.set_counter("handover_max_us", handover);
+      h.set_counter("buffers_allocated", s.buffers_allocated);
       h.set_counter("dropped_dds_queue", dds_queue);
       h.set_counter("dropped_serialise", serialise);
       h.set_counter("dropped_queue", s.dropped_queue);

@@ -194,7 +194,10 @@ void Recorder::submit(const std::string& topic, std::vector<std::uint8_t>&& cdr,
 
 std::vector<std::uint8_t> Recorder::take_buffer() {
   std::lock_guard lock(pool_mutex_);
-  if (pool_.empty()) return {};
+  if (pool_.empty()) {
+    ++buffers_allocated_;
+    return {};
+  }
   std::vector<std::uint8_t> buffer = std::move(pool_.back());
   pool_.pop_back();
   return buffer;
@@ -356,6 +359,7 @@ Status Recorder::status() const {
   s.dropped_queue = dropped_.load();
   s.frames_raw_behind = frames_raw_behind_.load();
   s.frames_raw_taken = frames_raw_taken_.load();
+  s.buffers_allocated = buffers_allocated_.load();
   std::lock_guard lock(mutex_);
   s.queue_depth = ordered_.size();
   s.queue_high_water = high_water_;

@@ -315,6 +315,57 @@ TEST_CASE("frames the compression cannot keep up with are stored RAW, in order, 
   fsys::remove_all(dir);
 }
 
+TEST_CASE("a frame still to compress when the writer's queue is half full is stored RAW, not dropped", "[recorder]") {
+  // One worker compressing noisy 1280 x 1024 frames at igzip level 3 (several ms each) while they arrive
+  // at 400 frames/s, the backlog never full: without the writer taking frames back from the
+  // compression, the queue fills behind the frame being compressed and frames are dropped.
+  const std::string dir = temp_dir("taken_back");
+  auto o = options_in(dir);
+  o.workers = 1;
+  o.zlib_level = 3;  // the slowest: 7 to 15 ms a frame here
+  o.compress_backlog = 4096;
+  o.queue_items = 100;
+  o.writer.chunk_size_bytes = 4u << 20;
+  std::vector<fs::idl::Frame> distinct;
+  std::uint32_t noise = 12345;
+  for (int k = 0; k < 8; ++k) {
+    auto f = make_frame(static_cast<std::uint64_t>(k), 1280, 1024);
+    for (auto& p : f.pixels()) {
+      noise = noise * 1664525u + 1013904223u;
+      p = static_cast<std::uint8_t>(p + (noise >> 28));  // noisier than make_frame's
+    }
+    distinct.push_back(std::move(f));
+  }
+  constexpr int kFrames400 = 400;
+  std::string path;
+  rec::Status s;
+  {
+    rec::Recorder r(o);
+    path = run(r, start(1, "taken_back")).file;
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < kFrames400; ++i) {
+      std::this_thread::sleep_until(t0 + std::chrono::microseconds(2500 * i));
+      auto& f = distinct[static_cast<std::size_t>(i) % distinct.size()];
+      f.seq(static_cast<std::uint64_t>(i));
+      r.submit(kFrames, cdr_of(f), i, 0);
+    }
+    s = run(r, simple(2, rec::Action::stop));
+  }
+  INFO("taken back " << s.frames_raw_taken << ", raw " << s.frames_raw << ", zlib " << s.frames_zlib);
+  CHECK(s.dropped == 0);
+  CHECK(s.frames == kFrames400);
+  CHECK(s.frames_raw_taken > 0);
+  CHECK(s.frames_raw + s.frames_zlib == kFrames400);
+  const auto back = read_back(path);
+  REQUIRE(back.status.ok());
+  REQUIRE(back.frames.size() == kFrames400);
+  for (std::size_t i = 0; i < back.frames.size(); ++i) {
+    CHECK(back.frames[i].seq() == i);
+    CHECK((back.frames[i].pixels() == distinct[i % distinct.size()].pixels()));
+  }
+  fsys::remove_all(dir);
+}
+
 TEST_CASE("samples beyond the queue's bound are dropped and counted, the others written", "[recorder]") {
   const std::string dir = temp_dir("drop");
   auto o = options_in(dir);

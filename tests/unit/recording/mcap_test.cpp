@@ -162,3 +162,43 @@ TEST_CASE("fsync after every chunk gives the same file", "[recording]") {
   write_sample(b, options, 60, 1000);
   CHECK(load(a) == load(b));
 }
+
+TEST_CASE("with direct_io the file holds the same bytes as without it, after every call and at close",
+          "[recording]") {
+  const auto direct_path = temp_path("direct.mcap");
+  const auto cached_path = temp_path("cached.mcap");
+  McapWriterOptions direct, cached;
+  direct.direct_io = true;
+  cached.direct_io = false;
+  direct.chunk_size_bytes = cached.chunk_size_bytes = 100 * 1000;  // chunks end anywhere in a 4 KiB block
+  McapWriter a, b;
+  REQUIRE(a.open(direct_path.string(), direct).ok());
+  REQUIRE(b.open(cached_path.string(), cached).ok());
+  const auto schema = bytes_of("struct Frame { sequence<octet> pixels; };");
+  REQUIRE(a.add_schema("flatsight::idl::Frame", "omgidl", schema) == 1);
+  REQUIRE(b.add_schema("flatsight::idl::Frame", "omgidl", schema) == 1);
+  REQUIRE(a.add_channel(1, "flatsight/frames", "cdr") == 1);
+  REQUIRE(b.add_channel(1, "flatsight/frames", "cdr") == 1);
+  CHECK(load(direct_path) == load(cached_path));
+  for (std::uint32_t i = 0; i < 60; ++i) {
+    const auto message = pattern(1 + (i * 7919u) % 150000, i);
+    REQUIRE(a.write(1, i, 100 + i, 50 + i, message).ok());
+    REQUIRE(b.write(1, i, 100 + i, 50 + i, message).ok());
+    if (i % 7 == 0) {
+      REQUIRE(a.add_metadata("m", {{"i", std::to_string(i)}}).ok());
+      REQUIRE(b.add_metadata("m", {{"i", std::to_string(i)}}).ok());
+    }
+    // What a reader (or a crash) finds in the file while it is open: the same bytes.
+    CHECK(a.bytes_written() == b.bytes_written());
+    CHECK(load(direct_path) == load(cached_path));
+  }
+  REQUIRE(a.close().ok());
+  REQUIRE(b.close().ok());
+  const auto bytes = load(direct_path);
+  CHECK(bytes == load(cached_path));
+  McapReader r;
+  REQUIRE(r.open(direct_path.string()).ok());
+  CHECK(read_all(r).size() == 60);
+  std::filesystem::remove(direct_path);
+  std::filesystem::remove(cached_path);
+}

@@ -57,6 +57,14 @@ struct McapWriterOptions {
   /// a recording is not read back soon, and a page cache filling with it made each write() here
   /// two to five times as costly in CPU. Nothing is lost by it: what a crash loses is as above.
   bool drop_behind = true;
+  /// Write the file with direct I/O (O_DIRECT) where the file system allows it (else through the
+  /// page cache, as without it). It saves the copy into the page cache (writing 1.3 MB messages
+  /// here: 0.26 ms of CPU each against 0.33 with drop_behind), but every chunk's write then waits
+  /// for the disk: a writer at 400 frames/s of RAW 1280 x 1024 frames fell behind and its queue
+  /// overflowed in 2 of 3 runs with it, in none of 4 without. Off by default. The file holds the
+  /// same bytes after every call either way (the last partial 4 KiB block is written through the
+  /// page cache), so what a crash loses is as above; drop_behind does nothing while it is on.
+  bool direct_io = false;
 
   /// True when the options can be used; otherwise *error says which one is wrong.
   bool validate(std::string* error) const;

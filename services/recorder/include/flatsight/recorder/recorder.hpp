@@ -127,6 +127,7 @@ struct Status {
   std::uint64_t frames_raw = 0;      ///< frames stored as received, RAW
   std::uint64_t frames_raw_behind = 0;  ///< of the frames handed over, those that found the compression backlog full
   std::uint64_t frames_raw_taken = 0;   ///< those taken back from compression (queue half full behind them)
+  std::uint64_t buffers_allocated = 0;  ///< take_buffer() calls that found no buffer to reuse
   std::uint64_t frames_received = 0;
   std::uint64_t bytes_total = 0;     ///< bytes written to every file
   std::uint64_t quota_deleted = 0;   ///< files deleted by the quota
@@ -154,7 +155,7 @@ class Recorder {
   /// there is one (at most `kBufferPool` are kept), else an empty vector. Saves an allocation, its
   /// page faults and its zeroing per frame.
   std::vector<std::uint8_t> take_buffer();
-  static constexpr std::size_t kBufferPool = 16;
+  static constexpr std::size_t kBufferPool = 32;
   /// The size of the frames arriving (any thread, also while idle): a recording's start fills the
   /// buffer pool with buffers of that size, touched once, so that its first frames do not each
   /// allocate and fault in a fresh buffer while the writer's first recycled ones are still to come.
@@ -273,7 +274,7 @@ class Recorder {
   Status status_;
   std::uint64_t external_dropped_ = 0;
   std::atomic<std::uint64_t> dropped_{0}, frames_received_{0}, frames_raw_{0}, frames_zlib_{0};
-  std::atomic<std::uint64_t> frames_raw_behind_{0}, frames_raw_taken_{0};
+  std::atomic<std::uint64_t> frames_raw_behind_{0}, frames_raw_taken_{0}, buffers_allocated_{0};
   std::size_t high_water_ = 0;
 
   std::vector<std::thread> workers_;

@@ -19,6 +19,10 @@ queue:
   dds_frames: 16              # the DDS reader's frame queue (drop oldest, counted)
   dds_samples: 256            # the DDS reader's queue of every other topic
 
+receive:
+  rt_priority: 1              # SCHED_FIFO of the DDS thread taking the frames (0: off): above builds and
+                              # compression, below the chain (10-20); needs the unit's LimitRTPRIO=1
+
 rotate:
   max_mb: 0                   # a new part (_partN) once the file reaches this size; 0: never
   max_s: 0                    # a new part after this many seconds; 0: never

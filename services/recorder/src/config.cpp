@@ -56,6 +56,9 @@ bool load_config(const std::string& path, const std::vector<std::string>& topics
     out.dds_queue_samples = static_cast<std::size_t>(
         queue.integer("dds_samples", static_cast<std::int64_t>(out.dds_queue_samples), 1, 1 << 20));
 
+    out.receive_rt_priority = static_cast<int>(
+        config.section("receive").integer("rt_priority", out.receive_rt_priority, 0, 99));
+
     const auto rotate = config.section("rotate");
     r.rotate_bytes = static_cast<std::uint64_t>(rotate.number("max_mb", 0.0, 0.0, 1 << 30) * kMiB);
     r.rotate_s = rotate.number("max_s", 0.0, 0.0, 1e7);

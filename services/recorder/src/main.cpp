@@ -1,12 +1,15 @@
 // flatsight-recorder: the configured topics into MCAP files, toggled on flatsight/recorder/command,
 // reporting on flatsight/recorder/status; plays a recording back as camera and velocimeter.
 #include <malloc.h>
+#include <pthread.h>
+#include <sched.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -125,8 +128,10 @@ class TopicFeed : public Feed {
 /// is counted from on_sample_lost.
 class FrameFeed : public Feed {
  public:
-  FrameFeed(fs::dds::Participant& participant, const std::string& topic, std::size_t history, rec::Recorder& recorder)
+  FrameFeed(fs::dds::Participant& participant, const std::string& topic, std::size_t history, int rt_priority,
+            rec::Recorder& recorder)
       : participant_(participant), listener_(topic, recorder) {
+    listener_.rt_priority = rt_priority;
     auto* t = participant.topic<rec::CdrFrameType>(topic);
     if (t == nullptr) throw std::runtime_error("cannot create DDS topic " + topic);
     auto qos = fs::dds::reader_qos(fs::dds::qos_of(topic));
@@ -152,6 +157,7 @@ class FrameFeed : public Feed {
   struct Listener : eprosima::fastdds::dds::DataReaderListener {
     Listener(std::string t, rec::Recorder& r) : topic(std::move(t)), recorder(r) {}
     void on_data_available(eprosima::fastdds::dds::DataReader* reader) override {
+      raise_priority();
       try {
         eprosima::fastdds::dds::SampleInfo info;
         while (true) {
@@ -189,6 +195,27 @@ class FrameFeed : public Feed {
     void on_sample_lost(eprosima::fastdds::dds::DataReader*, const eprosima::fastdds::dds::SampleLostStatus& s) override {
       lost.fetch_add(static_cast<std::uint64_t>(s.total_count_change));
     }
+    /// receive.rt_priority: the DDS thread that hands frames over (it only copies them) runs under
+    /// SCHED_FIFO at that priority, once per thread: above every normal process (a build, the
+    /// compression), below the measuring chain (10 to 20), so that it takes each frame before the
+    /// writer's history (16 frames) overwrites it. Refused (no RLIMIT_RTPRIO or CAP_SYS_NICE):
+    /// said once, and the thread stays as it was.
+    void raise_priority() {
+      thread_local bool done = false;
+      if (done || rt_priority <= 0) return;
+      done = true;
+      sched_param param{};
+      param.sched_priority = rt_priority;
+      const int error = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param);
+      if (error != 0 && !refused.exchange(true)) {
+        std::fprintf(stderr,
+                     "flatsight-recorder: receive.rt_priority %d: SCHED_FIFO refused for the frames' DDS thread (%s): "
+                     "frames are received at normal scheduling (the unit's LimitRTPRIO allows it)\n",
+                     rt_priority, std::strerror(error));
+      }
+    }
+    int rt_priority = 0;
+    std::atomic<bool> refused{false};
     std::string topic;
     rec::Recorder& recorder;
     rec::CdrFrame sample;
@@ -206,7 +233,7 @@ std::unique_ptr<Feed> make_feed(fs::dds::Participant& p, const std::string& t, c
                                 rec::Recorder& r) {
   namespace d = fs::dds;
   const std::size_t n = c.dds_queue_samples;
-  if (t == d::kFramesTopic) return std::make_unique<FrameFeed>(p, t, c.dds_queue_frames, r);
+  if (t == d::kFramesTopic) return std::make_unique<FrameFeed>(p, t, c.dds_queue_frames, c.receive_rt_priority, r);
   if (t == d::kSpeedTopic) return std::make_unique<TopicFeed<fs::idl::SpeedSamplePubSubType>>(p, t, n, r);
   if (t == d::kStripProfilesTopic) return std::make_unique<TopicFeed<fs::idl::StripProfilePubSubType>>(p, t, n, r);
   if (t == d::kFlatnessProfilesTopic) return std::make_unique<TopicFeed<fs::idl::FlatnessProfilePubSubType>>(p, t, n, r);

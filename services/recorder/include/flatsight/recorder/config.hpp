@@ -13,6 +13,8 @@ struct RecorderConfig {
   RecorderOptions recorder;  ///< known_topics, software_version and host are the shell's to fill
   std::size_t dds_queue_frames = 16;   ///< the DDS reader's queue of frames (drop oldest, counted)
   std::size_t dds_queue_samples = 256;  ///< the DDS reader's queue of every other topic
+  /// SCHED_FIFO priority of the DDS thread that takes the frames (0: normal scheduling).
+  int receive_rt_priority = 1;
   /// START_PLAYBACK at rate max: frames delivered without their strip profile (on
   /// flatsight/strip_profiles, the extraction's answer) before the next waits; 0: no flow control.
   int playback_flow_window = 2;

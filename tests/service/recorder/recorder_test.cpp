@@ -377,7 +377,11 @@ TEST_CASE("samples beyond the queue's bound are dropped and counted, the others 
   {
     rec::Recorder r(o);
     path = run(r, start(1, "drops")).file;
-    for (std::uint64_t i = 0; i < 60; ++i) r.submit(kFrames, cdr_of(make_frame(i, 640, 480)), static_cast<std::int64_t>(i), 0);
+    // Serialised first, handed over at once: faster than even RAW writing (frames taken back from
+    // the compression) can take them.
+    std::vector<std::vector<std::uint8_t>> cdrs;
+    for (std::uint64_t i = 0; i < 60; ++i) cdrs.push_back(cdr_of(make_frame(i, 640, 480)));
+    for (std::uint64_t i = 0; i < 60; ++i) r.submit(kFrames, std::move(cdrs[i]), static_cast<std::int64_t>(i), 0);
     s = run(r, simple(2, rec::Action::stop));
   }
   CHECK(s.dropped > 0);

@@ -129,23 +129,24 @@ template <typename V, typename A>
   return out;
 }
 
-/// The squared RMS width of a peak at `row`: the second moment of (I - floor)+ about it over the
-/// rows within w + 0.5 of it, `col[k]` holding row first + k (rows outside [lo, hi] of col left
-/// out). The floor is the lower of the two background sides' means: a second stripe or a stray
-/// line that raises one side does not clip the peak's flanks.
+/// The squared RMS width of a peak whose maximum is at row `arg`: the second moment of
+/// (I - floor)+ over the rows arg - w .. arg + w about its own centre, `col[k]` holding row
+/// first + k (rows outside [lo, hi] left out). The floor is the lower of the two background
+/// sides' means: a second stripe or a stray line that raises one side does not clip the flanks.
 template <typename V>
-inline float peak_width_sq(const V* col, int first, int lo, int hi, double row, int w, double floor) {
-  const int r0 = std::max(lo, static_cast<int>(std::ceil(row - w - 0.5)));
-  const int r1 = std::min(hi, static_cast<int>(std::floor(row + w + 0.5)));
-  double s0 = 0.0, s2 = 0.0;
-  for (int r = r0; r <= r1; ++r) {
+inline float peak_width_sq(const V* col, int first, int lo, int hi, int arg, int w, double floor) {
+  double s0 = 0.0, s1 = 0.0, s2 = 0.0;
+  for (int r = std::max(lo, arg - w); r <= std::min(hi, arg + w); ++r) {
     const double v = static_cast<double>(col[r - first]) - floor;
     if (v <= 0.0) continue;
-    const double d = r - row;
+    const double d = r - arg;
     s0 += v;
+    s1 += v * d;
     s2 += v * d * d;
   }
-  return s0 > 0.0 ? static_cast<float>(s2 / s0) : 0.0F;
+  if (!(s0 > 0.0)) return 0.0F;
+  const double mean = s1 / s0;
+  return static_cast<float>(std::max(0.0, s2 / s0 - mean * mean));
 }
 
 #if defined(__SSE2__)
@@ -208,29 +209,24 @@ inline Peak evaluate_peak_u8(const std::uint8_t* base, std::size_t step, int arg
   pixels_read += 2 * w + 1;
   out = centre_of_mass(v, w, m0, m1, arg, cfg, out);
   if (cfg.want_width && out.significant) {
-    // peak_width_sq() on n * (I - floor)+ of the span: the lanes of the rows within w + 0.5 of
-    // the row, then multiply-adds with the weights 1, k, k^2 (n * 255 and 15^2 fit in 16 bits).
-    const double y = out.row - (arg - w - 3);  // the row in lane coordinates
-    const double lo_edge = y - w - 0.5, hi_edge = y + w + 0.5;  // ceil and floor without a libm call
-    int k0 = static_cast<int>(lo_edge), k1 = static_cast<int>(hi_edge);
-    k0 += k0 < lo_edge ? 1 : 0;
-    k1 -= k1 > hi_edge ? 1 : 0;
-    const __m128i lane_lo = _mm_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7), lane_hi = _mm_setr_epi16(8, 9, 10, 11, 12, 13, 14, 15);
-    const __m128i klo = _mm_set1_epi16(static_cast<short>(k0 - 1)), khi = _mm_set1_epi16(static_cast<short>(k1 + 1));
-    auto in_window = [&](__m128i lane) { return _mm_and_si128(_mm_cmpgt_epi16(lane, klo), _mm_cmplt_epi16(lane, khi)); };
+    // peak_width_sq() on n * (I - floor)+ of the first window (rows arg - w .. arg + w, the
+    // weights 1, k, k^2 of its lanes; n * 255 and 11^2 fit in 16 bits), by multiply-adds.
     const __m128i fl = _mm_set1_epi16(static_cast<short>(2 * std::min(sum_a, sum_b)));  // n = 2 n_a
-    const __m128i ulo = _mm_and_si128(
-        in_window(lane_lo), _mm_max_epi16(_mm_sub_epi16(_mm_mullo_epi16(_mm_unpacklo_epi8(span, z), vn), fl), z));
-    const __m128i uhi = _mm_and_si128(
-        in_window(lane_hi), _mm_max_epi16(_mm_sub_epi16(_mm_mullo_epi16(_mm_unpackhi_epi8(span, z), vn), fl), z));
-    const __m128i sq_lo = _mm_mullo_epi16(lane_lo, lane_lo), sq_hi = _mm_mullo_epi16(lane_hi, lane_hi);
-    auto moment = [&](__m128i wlo, __m128i whi) {
-      return static_cast<double>(hsum_epi32(_mm_add_epi32(_mm_madd_epi16(ulo, wlo), _mm_madd_epi16(uhi, whi))));
-    };
-    const double s0 = moment(_mm_set1_epi16(1), _mm_set1_epi16(1));
-    if (s0 > 0.0) {
-      const double s1 = moment(lane_lo, lane_hi), s2 = moment(sq_lo, sq_hi);
-      out.width_sq = static_cast<float>(std::max(0.0, (s2 - 2.0 * y * s1) / s0 + y * y));
+    const __m128i ulo = _mm_max_epi16(_mm_sub_epi16(_mm_mullo_epi16(_mm_unpacklo_epi8(span, z), vn), fl), z);
+    const __m128i uhi = _mm_max_epi16(_mm_sub_epi16(_mm_mullo_epi16(_mm_unpackhi_epi8(span, z), vn), fl), z);
+    const __m128i a0 = _mm_add_epi32(_mm_madd_epi16(ulo, load16(cfg.win_one)), _mm_madd_epi16(uhi, load16(cfg.win_one + 8)));
+    const __m128i a1 = _mm_add_epi32(_mm_madd_epi16(ulo, load16(cfg.win_k)), _mm_madd_epi16(uhi, load16(cfg.win_k + 8)));
+    const __m128i a2 = _mm_add_epi32(_mm_madd_epi16(ulo, load16(cfg.win_k2)), _mm_madd_epi16(uhi, load16(cfg.win_k2 + 8)));
+    // Horizontal sums of the three at once.
+    const __m128i t0 = _mm_add_epi32(_mm_unpacklo_epi32(a0, a1), _mm_unpackhi_epi32(a0, a1));  // a0 a1 a0 a1
+    const __m128i t1 = _mm_add_epi32(_mm_unpacklo_epi32(a2, z), _mm_unpackhi_epi32(a2, z));    // a2 0 a2 0
+    const __m128i t = _mm_add_epi32(_mm_unpacklo_epi64(t0, t1), _mm_unpackhi_epi64(t0, t1));   // s0 s1 s2 0
+    alignas(16) std::int32_t m[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(m), t);
+    if (m[0] > 0) {
+      const float inv = 1.0F / static_cast<float>(m[0]);
+      const float mean = static_cast<float>(m[1]) * inv;
+      out.width_sq = std::max(0.0F, static_cast<float>(m[2]) * inv - mean * mean);
     }
   }
   return out;
@@ -340,7 +336,7 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
   if (cfg.want_width && out.significant) {
     double floor = bg;
     if (n_a > 0 && n_b > 0) floor = std::min(static_cast<double>(sum_a) / n_a, static_cast<double>(sum_b) / n_b);
-    out.width_sq = peak_width_sq(buf, first, lo_in, hi_in, out.row, w, floor);
+    out.width_sq = peak_width_sq(buf, first, lo_in, hi_in, arg, w, floor);
   }
   return out;
 }

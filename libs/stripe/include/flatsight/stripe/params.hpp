@@ -52,12 +52,12 @@ struct ExtractionParams {
   /// this fraction of the required contrast (a brightness step is not a stripe). 0 disables it.
   double side_contrast_fraction = 0.5;
   /// With a roll path (two candidates per column): a peak whose RMS width (the square root of the
-  /// second moment of (I - floor)+ about its row over the rows within peak_half_window_px + 0.5
-  /// of it, floor = the lower background side's mean) is below this is a thin stray line (a scale
-  /// edge, a spark trail), not the stripe: it is no candidate and does not make a column
-  /// ambiguous. Below the width of the
-  /// narrowest stripe expected (a Gaussian stripe of sigma s measures about sqrt(s^2 + 1/12) px:
-  /// the emulator's default, sigma 1.2 px, 1.2). 0 disables the test.
+  /// second moment of (I - floor)+ about its centre over the 2 * peak_half_window_px + 1 rows
+  /// around its maximum, floor = the lower background side's mean) is below this is a thin stray
+  /// line (a scale edge, a spark trail), not the stripe: it is no candidate and does not make a
+  /// column ambiguous. Below the width of the narrowest stripe expected (a Gaussian stripe of
+  /// sigma s measures about sqrt(s^2 + 1/12) px: the emulator's default, sigma 1.2 px, 1.2).
+  /// 0 disables the test.
   double thin_line_sigma_px = 0.9;
   /// With a roll path: a blob or reflection touching the stripe merges with it into one peak wider
   /// than the stripe beside it, whose centre of mass it pulls by a pixel or two. A one-candidate

@@ -8,12 +8,15 @@ flatsight_set_warnings(system_faults)
 set_target_properties(system_faults PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 add_dependencies(system_faults flatsight flatsight-acquisition flatsight-extraction flatsight-integration
   flatsight-hmi-bridge flatsight-recorder)
-# The kill group runs a second time when its first run fails, and says so: the extraction's
-# restart fails now and then (every profile after it flagged speed missing for more than 15 s; 2
-# of 5 runs on 2026-12-24), an open defect of issue 18 that this does not hide from the log.
+# The kill group runs a second time when its first run fails, and says so. The failure it was
+# added for (every profile flagged speed missing after the extraction's restart) is fixed (data
+# sharing for frames only, docs/deployment.md "Faults"); after that fix it still failed in 3 of 12
+# runs on 2026-12-24 (load 2.5-5), for other open defects of issue 18 listed in docs/deployment.md
+# "Faults" (a process terminated by Fast DDS 2.9 after a peer sharing frames with it was killed, a
+# hole of 0.8 m after the recorder's kill), which this does not hide from the log.
 set(faults_kill_again [=[
 "$0" "$1" && exit 0
-echo "system_faults_kill: FAILED ONCE (the intermittent extraction-restart defect, issue 18); running again"
+echo "system_faults_kill: FAILED ONCE (an intermittent defect of issue 18, docs/deployment.md Faults); running again"
 exec "$0" "$1"]=])
 foreach(part kill sources)
   if(part STREQUAL "kill")

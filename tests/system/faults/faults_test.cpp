@@ -308,7 +308,7 @@ void growth(const Chain& chain, const std::map<std::string, std::int64_t>& befor
 const std::vector<std::string> kLossCounters = {
     "integration/frames_missing", "integration/source_restarts", "integration/holes",
     "integration/hole_mm",        "integration/strips_joined",   "integration/speed_invalid",
-    "integration/profiles_flagged"};
+    "integration/profiles_flagged", "acquisition/write_failures"};
 
 /// Waits for the chain to give usable profiles again after a fault: two in a row after `t_ns`.
 bool steady(Chain& chain, std::int64_t t_ns, double timeout_s) {
@@ -394,6 +394,10 @@ TEST_CASE("each service killed with SIGKILL mid-strip and started 2 s later: the
     if (r.first_usable_s > kGoalS) WARN(r.fault << ": first usable profile " << r.first_usable_s << " s after the restart (goal " << kGoalS << " s) at load " << load_average());
     // No profile covering material of the fault was published as if nothing happened.
     CHECK(r.wrong == 0);
+    // DDS took every frame and speed sample the acquisition wrote: a writer whose samples are
+    // refused (Fast DDS 2.9's data-sharing pool of the speed writer running dry did that: every
+    // profile after it flagged speed missing) is a fault of the chain, not of the one killed.
+    CHECK(r.counted.at("acquisition/write_failures") == 0);
   }
   const auto& extraction = results[0];
   const auto& integration = results[1];

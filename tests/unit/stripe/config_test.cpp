@@ -51,3 +51,15 @@ TEST_CASE("configuration errors name the file and the key", "[stripe][config]") 
   CHECK_FALSE(load_extraction_params("/nonexistent/x.yaml", p, &err));
   CHECK(err == "/nonexistent/x.yaml: cannot open the file");
 }
+
+TEST_CASE("the stray-light widths are read and checked", "[stripe][config]") {
+  ExtractionParams p;
+  std::string err;
+  REQUIRE(parse_extraction_params("extraction:\n  thin_line_sigma_px: 1.1\n  wide_peak_ratio: 0\n", "s.yaml", p, &err));
+  CHECK(p.thin_line_sigma_px == Approx(1.1));
+  CHECK(p.wide_peak_ratio == 0.0);  // off
+  CHECK_FALSE(parse_extraction_params("thin_line_sigma_px: -1\n", "t.yaml", p, &err));
+  CHECK(err.rfind("t.yaml: thin_line_sigma_px:", 0) == 0);
+  CHECK_FALSE(parse_extraction_params("wide_peak_ratio: 0.5\n", "w.yaml", p, &err));
+  CHECK(err.rfind("w.yaml: wide_peak_ratio:", 0) == 0);
+}

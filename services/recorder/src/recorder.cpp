@@ -440,8 +440,12 @@ void Recorder::writer_loop() {
       continue;
     }
     if (stop_ && ordered_.empty() && controls_.empty()) break;
+    const bool idle = !recording_;
     lock.unlock();
     check_limits();
+    // Idle, with frames arriving: the buffer pool is filled now (once), not when a start comes
+    // (which would delay its answer by the faulting in of 32 frames).
+    if (idle) fill_pool();
     lock.lock();
     writer_cv_.wait_for(lock, std::chrono::milliseconds(100), [&] {
       return stop_ || !controls_.empty() || (!ordered_.empty() && ordered_.front()->ready);
@@ -644,7 +648,6 @@ std::string Recorder::start_recording(const std::string& file, const std::string
   base_path_ = path->substr(0, path->size() - 5);  // without ".mcap"
   part_ = 1;
   raw_pixel_bytes_ = stored_pixel_bytes_ = 0;
-  fill_pool();
   if (!open_file(*path, &error)) return error;
   // What the pre-trigger buffer holds goes first: the file begins before the start.
   for (auto& item : pre_trigger_) write_item(*item);

@@ -156,9 +156,10 @@ class Recorder {
   /// page faults and its zeroing per frame.
   std::vector<std::uint8_t> take_buffer();
   static constexpr std::size_t kBufferPool = 32;
-  /// The size of the frames arriving (any thread, also while idle): a recording's start fills the
-  /// buffer pool with buffers of that size, touched once, so that its first frames do not each
-  /// allocate and fault in a fresh buffer while the writer's first recycled ones are still to come.
+  /// The size of the frames arriving (any thread, also while idle): while idle the writer thread
+  /// fills the buffer pool with buffers of that size, touched once, so that a recording's first
+  /// frames do not each allocate and fault in a fresh buffer while the writer's first recycled ones
+  /// are still to come.
   void frame_size_seen(std::size_t bytes) { frame_bytes_seen_.store(bytes, std::memory_order_relaxed); }
 
   /// True if a sample of `topic` would be taken now (recording it, or buffering it): lets the
@@ -264,7 +265,7 @@ class Recorder {
   std::uint64_t raw_pixel_bytes_ = 0, stored_pixel_bytes_ = 0;
 
   std::atomic<std::size_t> frame_bytes_seen_{0};
-  void fill_pool();  // writer thread, at a start
+  void fill_pool();  // writer thread, while idle
   std::mutex pool_mutex_;
   std::vector<std::vector<std::uint8_t>> pool_;  // buffers written out, for take_buffer()
   void recycle(std::vector<std::uint8_t>&& buffer);

@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <type_traits>
@@ -479,22 +480,30 @@ int main(int argc, char** argv) {
                                                                fs::common::OverflowPolicy::kDropNewest);
     fs::dds::Reader<fs::idl::StripEventPubSubType> strip_events(*participant, fs::dds::kStripEventsTopic, 64);
     fs::dds::Reader<fs::idl::StripDataPubSubType> strip_data(*participant, fs::dds::kStripDataTopic, 64);
+    // The feeds grow on the main loop (a start naming new topics) while the health thread walks
+    // them: insertions and that walk hold feeds_mutex; the main loop, the only writer, reads freely.
     std::map<std::string, std::unique_ptr<Feed>> feeds;
+    std::mutex feeds_mutex;
     auto subscribe = [&](const std::vector<std::string>& topics) {
       for (const auto& t : topics) {
-        if (feeds.count(t) == 0 && known.count(t) != 0) feeds[t] = make_feed(*participant, t, config, recorder);
+        if (feeds.count(t) != 0 || known.count(t) == 0) continue;
+        auto feed = make_feed(*participant, t, config, recorder);
+        const std::lock_guard<std::mutex> lock(feeds_mutex);
+        feeds[t] = std::move(feed);
       }
     };
     subscribe(options.topics);
     Playback playback(*participant, config.playback_flow_window, config.playback_credit_timeout_s);
 
-    std::uint64_t commands_received = 0, commands_dropped_seen = 0;
+    std::atomic<std::uint64_t> commands_received{0};
+    std::uint64_t commands_dropped_seen = 0;
     auto dropped_total = [&] {
       std::uint64_t d = 0;
       for (const auto& [t, f] : feeds) d += f->dropped();
       return d;
     };
     health.on_report([&](fs::dds::HealthPublisher& h) {
+      const std::lock_guard<std::mutex> feeds_lock(feeds_mutex);
       const rec::Status s = recorder.status();
       h.set_counter("recording", s.state == rec::State::recording ? 1 : 0);
       h.set_counter("frames_received", s.frames_received);
@@ -646,7 +655,10 @@ int main(int argc, char** argv) {
     health.on_report(nullptr);
     playback.stop();
     commands.close();
-    feeds.clear();  // no more samples; the recorder's destructor writes what is queued and closes the file
+    {
+      const std::lock_guard<std::mutex> lock(feeds_mutex);
+      feeds.clear();  // no more samples; the recorder's destructor writes what is queued and closes the file
+    }
     const rec::Status s = recorder.status();
     std::fprintf(stderr, "flatsight-recorder: stopping (%llu files, %llu frames stored: %llu zlib, %llu raw; %llu dropped)\n",
                  static_cast<unsigned long long>(s.files + (s.state == rec::State::recording ? 1 : 0)),

@@ -44,3 +44,12 @@ if(FAULTS_ARAVIS_FOUND)
   add_dependencies(system_faults strip_gv_camera)
   target_compile_definitions(system_faults PRIVATE STRIP_GV_CAMERA="$<TARGET_FILE:strip_gv_camera>")
 endif()
+
+# Every process the fault tests kill leaves its shared-memory segments in /dev/shm (about 140 MB
+# for a killed acquisition's frame pool); Fast DDS' own tool removes those of dead owners only.
+find_program(FASTDDS_TOOL fastdds)
+if(FASTDDS_TOOL)
+  add_test(NAME system_faults_shm_clean COMMAND ${FASTDDS_TOOL} shm clean)
+  set_tests_properties(system_faults_shm_clean PROPERTIES FIXTURES_CLEANUP faults_shm LABELS system)
+  set_tests_properties(system_faults_kill system_faults_sources PROPERTIES FIXTURES_REQUIRED faults_shm)
+endif()

@@ -7,6 +7,7 @@
 // printed as one JSON line per fault ("fault {...}"), docs/deployment.md "Faults" quotes them.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -337,7 +338,11 @@ void start_chain(Chain& chain, const std::vector<std::string>& extra,
     return chain.counter("extraction/strip_profiles_readers") >= 2 && chain.counter("integration/strip_profiles_writers") >= 1;
   }));
   before_acquisition();
-  chain.start("acquisition", {"--wait-for-readers", "30"});
+  // The recorder reads frames and speed too: counting its readers, the camera does not start
+  // while it alone has matched (the extraction would miss the head: the strip joined under way).
+  const bool recorder = std::find(extra.begin(), extra.end(), "recorder") != extra.end();
+  const std::string readers = recorder ? "2" : "1";
+  chain.start("acquisition", {"--wait-for-readers", "30", "--frame-readers", readers, "--speed-readers", readers});
 }
 
 }  // namespace

@@ -94,6 +94,17 @@ double ls_slope(const int* c, const float* r, int i0, int i1) {
   return den > 0 ? (n * sxy - sx * sy) / den : 0.0;
 }
 
+// The least-squares line through (c[i], r[i]), i in [i0, i1], at column x.
+double ls_line_at(const int* c, const float* r, int i0, int i1, double x) {
+  const int n = i1 - i0 + 1;
+  double sx = 0, sy = 0;
+  for (int i = i0; i <= i1; ++i) {
+    sx += c[i];
+    sy += r[i];
+  }
+  return sy / n + ls_slope(c, r, i0, i1) * (x - sx / n);
+}
+
 // Cubic Hermite between (x0, y0, m0) and (x1, y1, m1).
 struct Hermite {
   double x0, y0, m0, x1, y1, m1;
@@ -865,14 +876,7 @@ class Run {
         if (f1 < 0 || f1 >= n) return;
         const int lo = std::min(f0, f1), hi = std::max(f0, f1);
         if (mc[hi] - mc[lo] > 2 * kEndFit) return;  // the fit points are not one stretch
-        const double m = ls_slope(mc, mr, lo, hi);
-        double sx = 0, sy = 0;
-        for (int k = lo; k <= hi; ++k) {
-          sx += mc[k];
-          sy += mr[k];
-        }
-        const double cnt = hi - lo + 1;
-        const double pred = sy / cnt + m * (mc[i] - sx / cnt);
+        const double pred = ls_line_at(mc, mr, lo, hi, mc[i]);
         if (std::abs(mr[i] - pred) <= kEndDeviationPx) return;
         ws_.keep[i] = 0;
         ws_.trimmed[mc[i]] = 1;

@@ -519,17 +519,19 @@ int main(int argc, char** argv) {
       // not serialisable, in the writer's queue.
       std::uint64_t dds_lost = strip_events.dds_lost() + strip_data.dds_lost();
       std::uint64_t dds_queue = strip_events.queue_dropped() + strip_data.queue_dropped(), serialise = 0;
+      std::uint64_t seq_missing = 0;
+      std::int64_t handover = 0;
+      std::size_t dds_high = 0;
       for (const auto& [t, f] : feeds) {
         dds_lost += f->dds_lost();
         dds_queue += f->dds_queue_dropped();
         serialise += f->serialise_failed();
+        seq_missing += f->seq_missing();
+        handover = std::max(handover, f->handover_max_us());
+        dds_high = std::max(dds_high, f->high_water());
       }
-      std::uint64_t seq_missing = 0;
-      for (const auto& [t, f] : feeds) seq_missing += f->seq_missing();
       h.set_counter("dropped_dds_lost", dds_lost);
       h.set_counter("frames_seq_missing", seq_missing);
-      std::int64_t handover = 0;
-      for (const auto& [t, f] : feeds) handover = std::max(handover, f->handover_max_us());
       h.set_counter("handover_max_us", handover);
       h.set_counter("buffers_allocated", s.buffers_allocated);
       h.set_counter("dropped_dds_queue", dds_queue);
@@ -544,8 +546,6 @@ int main(int argc, char** argv) {
       h.set_counter("free_disk_mb", s.free_disk_bytes >> 20);
       h.set_counter("quota_deleted", s.quota_deleted);
       h.set_counter("commands", commands_received);
-      std::size_t dds_high = 0;
-      for (const auto& [t, f] : feeds) dds_high = std::max(dds_high, f->high_water());
       h.set_counter("dds_queue_high_water", dds_high);
       h.set_counter("playback_frames", playback.frames());
       if (s.state == rec::State::failed) {

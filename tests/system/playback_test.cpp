@@ -96,6 +96,8 @@ TEST_CASE("a recording played at rate max reaches a subscriber in another proces
     if (auto f = frame_reader.pop_for(std::chrono::milliseconds(5))) {
       std::this_thread::sleep_for(std::chrono::milliseconds(4));
       credit.frame_seq(f->sample.seq());
+      // A credit written before the acquisition's reader is known to this writer would be lost.
+      if (credits.matched() == 0) CHECK(credits.wait_for_readers(1, std::chrono::seconds(10)));
       credits.write(credit);
       got_frames.push_back(f->sample);
     }

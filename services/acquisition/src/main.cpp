@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 
 #include <atomic>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -252,6 +253,22 @@ int main(int argc, char** argv) {
           if (item) service.acknowledge_frame(item->sample.frame_seq());
         }
       });
+      // A credit written before its writer knows this reader is lost, and the frame it answers
+      // then waits out credit_timeout_s: the playback starts once a writer of strip profiles (the
+      // extraction) has matched.
+      const auto wait_ms = std::chrono::milliseconds(static_cast<std::int64_t>(std::max(wait_for_readers_s, 10.0) * 1000.0));
+      std::fprintf(stderr, "flatsight-acquisition: flow control: waiting up to %.1f s for a writer of %s\n",
+                   static_cast<double>(wait_ms.count()) / 1000.0, fsdds::kStripProfilesTopic);
+      const auto credits_until = std::chrono::steady_clock::now() + wait_ms;
+      while (credits->matched() < 1 && std::chrono::steady_clock::now() < credits_until) {
+        if (signals.wait_for(std::chrono::milliseconds(10))) break;
+      }
+      if (credits->matched() < 1 && !signals.signal()) {
+        std::fprintf(stderr,
+                     "flatsight-acquisition: WARNING: no writer of %s (the extraction) after %.1f s: frames will "
+                     "wait for credits that may never come (each up to credit_timeout_s)\n",
+                     fsdds::kStripProfilesTopic, static_cast<double>(wait_ms.count()) / 1000.0);
+      }
     }
     FrameRateMeter meter;
     health.on_report([&service, &meter, &outputs](fsdds::HealthPublisher& h) {

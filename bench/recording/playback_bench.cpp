@@ -4,11 +4,15 @@
 //
 // Per scenario, in one run:
 //   read+decode            the player into a sink that only counts: file read, CDR, inflate
+//   read stored            the same without inflating (frames delivered ZLIB as stored)
 //   read+decode+publish    the player into Fast DDS writers on flatsight/frames and flatsight/speed,
 //                          a reader in another process (this program with --peer) that answers
 //                          every frame with a strip profile, the player's flow control waiting for
 //                          them (window 2), as acquisition does in front of the extraction:
 //                          frames/s, frames received there and frames lost (by sequence number)
+//   read+publish stored    the same, the player not inflating (PlaybackOptions::inflate false):
+//                          frames published ZLIB as stored, for readers that inflate them
+//                          (the extraction does); the peer's CPU per frame is reported beside
 //   memcpy                 of one frame, the reference of the ratios (time per frame / memcpy)
 // The goal: >= 500 frames/s read and published.
 //
@@ -181,7 +185,8 @@ struct DdsSink : fs::dds::PlaybackSink {
 };
 
 /// --peer: receives frames, checks their sequence, answers each with a strip profile; prints
-/// "received lost" when no frame came for 3 s after the first.
+/// "received lost dropped cpu_seconds" (its CPU from the first frame to the last) when no frame
+/// came for 3 s after the first.
 int run_peer(int domain, const std::string& profiles) {
   fs::dds::ParticipantOptions o;
   o.domain = domain;
@@ -199,6 +204,7 @@ int run_peer(int domain, const std::string& profiles) {
   bool started = false;
   auto last = Clock::now();
   idl::StripProfile profile;
+  double cpu_first = 0.0, cpu_last = 0.0;  // at the first and the last frame received
   while (true) {
     auto item = frames.pop_for(std::chrono::milliseconds(100));
     if (!item) {
@@ -207,6 +213,8 @@ int run_peer(int domain, const std::string& profiles) {
       continue;
     }
     const std::uint64_t seq = item->sample.seq();
+    if (!started) cpu_first = cpu_seconds();
+    cpu_last = cpu_seconds();
     if (started && seq > expected) lost += seq - expected;
     started = true;
     expected = seq + 1;
@@ -217,8 +225,8 @@ int run_peer(int domain, const std::string& profiles) {
     credits.write(profile);
     frames.recycle(std::move(*item));
   }
-  std::printf("%llu %llu %llu\n", static_cast<unsigned long long>(received), static_cast<unsigned long long>(lost),
-              static_cast<unsigned long long>(frames.dropped()));
+  std::printf("%llu %llu %llu %.6f\n", static_cast<unsigned long long>(received), static_cast<unsigned long long>(lost),
+              static_cast<unsigned long long>(frames.dropped()), cpu_last - cpu_first);
   return 0;
 }
 
@@ -292,12 +300,14 @@ int main(int argc, char** argv) {
       r["inflate_only"] = {{"us_per_frame", us}, {"x_memcpy", us / copy_us}, {"frames_per_s_one_core", 1e6 / us}};
     }
 
-    {  // read + decode
+    // read + decode (inflate), or read only (frames as stored), into a sink that only counts
+    auto read = [&](bool inflate) -> json {
       fs::dds::PlaybackOptions o;
       o.max = true;
       o.decode_threads = decode_threads;
+      o.inflate = inflate;
       fs::dds::RecordingPlayer player;
-      if (!player.open(path, o).ok()) return 1;
+      if (!player.open(path, o).ok()) std::exit(1);
       CountingSink sink;
       const double cpu0 = cpu_seconds();
       const auto start = Clock::now();
@@ -305,28 +315,34 @@ int main(int argc, char** argv) {
       const double s = seconds_since(start);
       const double cpu = cpu_seconds() - cpu0;
       const auto p = player.progress();
-      r["read_decode"] = {{"frames", sink.frames},
-                          {"seconds", s},
-                          {"frames_per_s", static_cast<double>(sink.frames) / s},
-                          {"us_per_frame", s * 1e6 / static_cast<double>(sink.frames)},
-                          {"x_memcpy", s * 1e6 / static_cast<double>(sink.frames) / copy_us},
-                          {"cpu_ms_per_frame", cpu * 1e3 / static_cast<double>(sink.frames)},
-                          {"undecodable", p.frames_undecodable}};
-    }
-    {  // read + decode + publish, flow control on the peer's strip profiles
+      const double n = static_cast<double>(sink.frames);
+      return {{"frames", sink.frames},
+              {"seconds", s},
+              {"frames_per_s", n / s},
+              {"us_per_frame", s * 1e6 / n},
+              {"x_memcpy", s * 1e6 / n / copy_us},
+              {"cpu_ms_per_frame", cpu * 1e3 / n},
+              {"undecodable", p.frames_undecodable}};
+    };
+    r["read_decode"] = read(true);
+    r["read_stored"] = read(false);
+    // read + decode + publish (inflate) or read + publish as stored, flow control on the peer's
+    // strip profiles
+    auto publish = [&](bool inflate) -> json {
       fs::testing::Process peer({argv[0], "--peer", std::to_string(domain), "--dds-profiles", profiles});
       fs::dds::PlaybackOptions o;
       o.max = true;
       o.flow_window = 2;
       o.decode_threads = decode_threads;
+      o.inflate = inflate;
       fs::dds::RecordingPlayer player;
-      if (!player.open(path, o).ok()) return 1;
+      if (!player.open(path, o).ok()) std::exit(1);
       DdsSink sink(*participant);
       fs::dds::Reader<idl::StripProfilePubSubType> credits(*participant, fs::dds::kStripProfilesTopic, 64);
       if (!sink.frames.wait_for_readers(1, std::chrono::seconds(60)) ||
           !credits.wait_for_writers(1, std::chrono::seconds(60))) {
         std::fprintf(stderr, "bench_playback: the peer did not match: %s\n", peer.err().c_str());
-        return 1;
+        std::exit(1);
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(500));
       std::atomic<bool> done{false};
@@ -346,22 +362,28 @@ int main(int argc, char** argv) {
       const auto p = player.progress();
       const int rc = peer.wait(30.0);
       unsigned long long received = 0, lost = 0, dropped = 0;
-      std::sscanf(peer.out().c_str(), "%llu %llu %llu", &received, &lost, &dropped);
-      r["read_decode_publish"] = {{"frames", p.frames},
-                                  {"seconds", s},
-                                  {"frames_per_s", static_cast<double>(p.frames) / s},
-                                  {"us_per_frame", s * 1e6 / static_cast<double>(p.frames)},
-                                  {"x_memcpy", s * 1e6 / static_cast<double>(p.frames) / copy_us},
-                                  {"cpu_ms_per_frame", cpu * 1e3 / static_cast<double>(p.frames)},
-                                  {"peer_exit", rc},
-                                  {"peer_received", received},
-                                  {"peer_lost_by_seq", lost},
-                                  {"peer_queue_dropped", dropped},
-                                  {"credit_timeouts", p.credit_timeouts},
-                                  {"write_failures", p.sink_failures},
-                                  {"data_sharing", sink.frames.get()->get_qos().data_sharing().kind() !=
-                                                       eprosima::fastdds::dds::DataSharingKind::OFF}};
-    }
+      double peer_cpu = 0.0;
+      std::sscanf(peer.out().c_str(), "%llu %llu %llu %lf", &received, &lost, &dropped, &peer_cpu);
+      const double n = static_cast<double>(p.frames);
+      return {{"frames", p.frames},
+              {"seconds", s},
+              {"frames_per_s", n / s},
+              {"us_per_frame", s * 1e6 / n},
+              {"x_memcpy", s * 1e6 / n / copy_us},
+              {"cpu_ms_per_frame", cpu * 1e3 / n},
+              {"peer_cpu_ms_per_frame", received > 1 ? peer_cpu * 1e3 / static_cast<double>(received - 1) : 0.0},
+              {"peer_exit", rc},
+              {"peer_received", received},
+              {"peer_lost_by_seq", lost},
+              {"peer_queue_dropped", dropped},
+              {"credit_timeouts", p.credit_timeouts},
+              {"write_failures", p.sink_failures},
+              {"undecodable", p.frames_undecodable},
+              {"data_sharing", sink.frames.get()->get_qos().data_sharing().kind() !=
+                                   eprosima::fastdds::dds::DataSharingKind::OFF}};
+    };
+    r["read_decode_publish"] = publish(true);
+    r["read_publish_stored"] = publish(false);
     std::filesystem::remove(path);
     report["scenarios"][scenario] = r;
   }

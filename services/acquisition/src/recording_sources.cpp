@@ -21,6 +21,10 @@ std::unique_ptr<RecordingPlayback> RecordingPlayback::open(const AcquisitionConf
   base.loop = rec.loop;
   base.credit_timeout_s = rec.credit_timeout_s;
   base.source = "recording";
+  // frames.encoding zlib sends frames stored ZLIB as they are: inflating them only to compress
+  // them again would double the cost of each frame (a region of interest needs the rows, so it
+  // inflates).
+  base.inflate = !(config.frames.encoding == "zlib" && config.frames.roi_height == 0);
 
   std::unique_ptr<RecordingPlayback> playback(new RecordingPlayback());
   auto add = [&](const std::string& file, std::vector<std::string> topics, const char* key) -> Player* {

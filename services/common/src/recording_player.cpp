@@ -369,6 +369,17 @@ void RecordingPlayer::decode_frame(Job& job) const {
   if (size > idl::FRAME_MAX_BYTES) {
     job.good = false;
     job.why = "height * step " + std::to_string(size) + " bytes exceeds FRAME_MAX_BYTES";
+  } else if (f.encoding() == idl::FrameEncoding::ZLIB && !options_.inflate) {
+    // Delivered as stored: the header (RFC 1950: CM 8, a window of at most 32 KiB, no preset
+    // dictionary, CMF * 256 + FLG a multiple of 31) and room for a block and the adler32.
+    const auto& z = f.pixels();
+    if (z.size() < 7) {
+      job.good = false;
+      job.why = "zlib pixels of " + std::to_string(z.size()) + " bytes: too short for a zlib stream";
+    } else if ((z[0] & 0x0F) != 8 || (z[0] >> 4) > 7 || (z[1] & 0x20) != 0 || ((z[0] << 8) | z[1]) % 31 != 0) {
+      job.good = false;
+      job.why = "zlib pixels: not a zlib stream header (" + std::to_string(z[0]) + ", " + std::to_string(z[1]) + ")";
+    }
   } else if (f.encoding() == idl::FrameEncoding::ZLIB) {
     job.good = recording::decode_zlib(f.pixels(), static_cast<std::size_t>(size), job.pixels, &job.why);
     if (job.good) {

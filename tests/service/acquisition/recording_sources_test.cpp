@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -195,4 +196,45 @@ TEST_CASE("camera and speed may play from two recordings, and a truncated one pl
   // The cut took the end of the summary: the one chunk with every speed sample is whole.
   CHECK(outputs.speeds.size() == 30);
   CHECK(s.counters.frames == 30);
+}
+
+TEST_CASE("with frames.encoding zlib a recording's zlib frames are published as stored, without a region of "
+          "interest only",
+          "[acquisition][recording]") {
+  write_file("zlib.mcap", 5);
+  auto play = [](const std::string& frames_section) {
+    const auto c = load("camera:\n  source: recording\n  recording:\n    file: zlib.mcap\n    rate: max\n"
+                        "    flow_window: 0\nspeed:\n  source: recording\nframes:\n" +
+                        frames_section);
+    REQUIRE(c.ok());
+    std::string error;
+    Sources sources = make_sources(c.config, &error);
+    REQUIRE(sources.playback);
+    auto outputs = std::make_unique<FakeOutputs>();
+    AcquisitionService service(c.config.camera, c.config.speed, nullptr, nullptr, *outputs, nullptr, nullptr,
+                               std::move(sources.playback));
+    service.start();
+    wait_until_played(service);
+    service.stop();
+    return outputs;
+  };
+  const auto stored = play("  encoding: zlib\n");
+  REQUIRE(stored->frames.size() == 5);
+  for (std::size_t i = 0; i < stored->frames.size(); ++i) {
+    const idl::Frame want = make_test_frame(i, 1'000'000'000 + static_cast<std::int64_t>(i) * 10'000'000);
+    const idl::Frame& got = stored->frames[i];
+    REQUIRE(got.encoding() == idl::FrameEncoding::ZLIB);
+    std::vector<std::uint8_t> inflated;
+    REQUIRE(flatsight::recording::decode_zlib(got.pixels(), want.pixels().size(), inflated));
+    CHECK(inflated == want.pixels());
+    CHECK(got.seq() == want.seq());
+    CHECK(got.stamp_ns() == want.stamp_ns());
+  }
+  // A region of interest needs the rows: the player inflates (the shell's frame mapping crops).
+  const auto cropped = play("  encoding: zlib\n  roi_top: 0\n  roi_height: 4\n");
+  REQUIRE(cropped->frames.size() == 5);
+  CHECK(cropped->frames[0].encoding() == idl::FrameEncoding::RAW);
+  const auto raw = play("  encoding: raw\n");
+  REQUIRE(raw->frames.size() == 5);
+  CHECK(raw->frames[0].encoding() == idl::FrameEncoding::RAW);
 }

@@ -219,6 +219,70 @@ TEST_CASE("a frame whose zlib stream is damaged is counted and skipped, never de
   CHECK(p.last_error.find("skipped") != std::string::npos);
 }
 
+TEST_CASE("without inflating, frames stored ZLIB are delivered as stored and RAW ones as RAW, a bad header skipped",
+          "[playback]") {
+  const Written w = write_recording("as_stored.mcap", 6, 20, 1u << 20, [](int i) { return i == 2; });
+  // The same frames again, after a ZLIB frame whose pixels are not a zlib stream and one too
+  // short to be one.
+  const std::string path = temp_path("as_stored_bad.mcap");
+  {
+    RecordingFile file;
+    REQUIRE(file.open(path));
+    idl::Frame bad = make_test_frame(50, 1000);
+    bad.encoding(idl::FrameEncoding::ZLIB);
+    bad.pixels(std::vector<std::uint8_t>(64, 0x5A));
+    REQUIRE(file.frame(bad, 1000, false));
+    idl::Frame short_stream = make_test_frame(51, 1001);
+    short_stream.encoding(idl::FrameEncoding::ZLIB);
+    short_stream.pixels(std::vector<std::uint8_t>{0x78, 0x01, 0x03});
+    REQUIRE(file.frame(short_stream, 1001, false));
+    REQUIRE(file.frame(w.frames[0], 1002));
+    REQUIRE(file.close());
+  }
+  PlaybackOptions o = max_options();
+  o.inflate = false;
+  RecordingPlayer player;
+  REQUIRE(player.open(w.path, o).ok());
+  Collector sink;
+  REQUIRE(player.play(sink).ok());
+  REQUIRE(sink.frames() == 6);
+  std::size_t fi = 0;
+  for (const auto& item : sink.items) {
+    if (item.kind != 'f') continue;
+    idl::Frame expected = w.frames[fi];
+    expected.source("recording");
+    if (fi == 2) {
+      CHECK(item.frame.encoding() == idl::FrameEncoding::RAW);
+      CHECK(item.frame == expected);
+    } else {
+      // Every field as recorded but the pixels, which are the stored stream: it inflates to the
+      // frame's bytes.
+      REQUIRE(item.frame.encoding() == idl::FrameEncoding::ZLIB);
+      CHECK(item.frame.pixels().size() < expected.pixels().size());
+      std::vector<std::uint8_t> inflated;
+      REQUIRE(flatsight::recording::decode_zlib(item.frame.pixels(), expected.pixels().size(), inflated));
+      CHECK(inflated == expected.pixels());
+      idl::Frame same = item.frame;
+      same.pixels(inflated);
+      same.encoding(idl::FrameEncoding::RAW);
+      CHECK(same == expected);
+    }
+    ++fi;
+  }
+  CHECK(player.progress().frames_undecodable == 0);
+
+  RecordingPlayer bad_player;
+  REQUIRE(bad_player.open(path, o).ok());
+  Collector bad_sink;
+  REQUIRE(bad_player.play(bad_sink).ok());
+  REQUIRE(bad_sink.frames() == 1);
+  CHECK(bad_sink.items.front().frame.seq() == w.frames[0].seq());
+  CHECK(bad_sink.items.front().frame.encoding() == idl::FrameEncoding::ZLIB);
+  const auto p = bad_player.progress();
+  CHECK(p.frames_undecodable == 2);
+  CHECK(p.last_error.find("too short for a zlib stream") != std::string::npos);
+}
+
 TEST_CASE("a truncated recording plays up to its last complete chunk and says so", "[playback]") {
   // Chunks of about 4 messages; the file cut in the middle of its last chunks.
   const Written w = write_recording("truncated.mcap", 20, 10, 4 * 3000);

@@ -10,7 +10,8 @@
 /// - frames stored ZLIB are inflated (ISA-L's inflate of the zlib stream, adler32 checked, accepting exactly
 ///   what zlib's inflate accepts) and delivered RAW: the pixels are the camera's bytes;
 ///   a frame that does not decode (damaged stream, wrong size) is counted and skipped, never
-///   delivered broken;
+///   delivered broken; with PlaybackOptions::inflate false they are delivered as stored instead
+///   (ZLIB, for consumers that inflate them), their streams checked only as far as their header;
 /// - `source` is set to PlaybackOptions::source ("recording"), as docs/topics.md says;
 /// - in the second and later passes of a loop, seq and stamp_ns are moved on by the span of one
 ///   pass (so that sequence numbers keep rising by 1 and time keeps going forwards across the
@@ -70,6 +71,14 @@ struct PlaybackOptions {
   /// takes several ms: at rate max it is what limits playback, and frames are inflated in
   /// parallel, then delivered in file order.
   int decode_threads = 2;
+  /// true: frames stored ZLIB are inflated and delivered RAW (the camera's bytes). false: they are
+  /// delivered as stored (encoding ZLIB, pixels the stored zlib stream), for sinks whose readers
+  /// inflate frames themselves (the extraction does): the player then does not inflate, which is
+  /// most of its CPU per frame at rate max (docs/recording.md, "Speed at rate max"). Only the
+  /// stream's two-byte zlib header (deflate, no preset dictionary, check bits) and its minimum
+  /// length are checked then: a stream damaged further in is delivered, and found by whoever
+  /// inflates it. Frames stored RAW are delivered RAW either way.
+  bool inflate = true;
 
   /// True when the options can be used; otherwise *error names the option and the value.
   bool validate(std::string* error) const;
@@ -85,7 +94,8 @@ bool parse_playback_rate(const std::string& text, double& rate, bool& max, std::
 class PlaybackSink {
  public:
   virtual ~PlaybackSink() = default;
-  /// A frame, RAW (pixels: height * step bytes, the camera's own).
+  /// A frame, RAW (pixels: height * step bytes, the camera's own); with PlaybackOptions::inflate
+  /// false, a frame stored ZLIB comes as stored (encoding ZLIB, pixels its zlib stream).
   virtual bool on_frame(const idl::Frame& frame) = 0;
   virtual bool on_speed(const idl::SpeedSample& sample) = 0;
   /// A sample of another chosen topic as its CDR bytes (valid during the call), as recorded.

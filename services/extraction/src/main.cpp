@@ -77,12 +77,23 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "flatsight-extraction: %s\n", error.c_str());
     return 1;
   }
-  {
+  int rc = 0;
+  try {
     fs::dds::HealthPublisher health(*participant, "extraction");
     fs::dds::Reader<fs::dds::FrameTypeSupport> frames(*participant, fs::dds::kFramesTopic,
                                                       static_cast<std::size_t>(settings.queue_depth));
     fs::dds::Writer<fs::idl::StripProfilePubSubType> profiles_out(*participant,
                                                                   fs::dds::kStripProfilesTopic);
+    {
+      // Every frame the queue can hold, the one being worked on and the one being taken: made and
+      // touched now, so that the resident memory is at its bound from the start, not growing by a
+      // frame at each burst after a stall (8-bit frames of the calibration's size).
+      fs::dds::FrameTypeSupport::type prototype;
+      prototype.pixels().assign(static_cast<std::size_t>(processor.lut().width()) *
+                                    static_cast<std::size_t>(processor.lut().height()),
+                                std::uint8_t{0});
+      frames.fill_spares(prototype, static_cast<std::size_t>(settings.queue_depth) + 2);
+    }
     // Counters written by the worker and read by the health thread.
     std::atomic<std::uint64_t> published{0}, bad_frames{0}, no_strip{0}, rejected{0}, late{0};
     constexpr int kDefects = static_cast<int>(fs::extraction::FrameDefect::kSaturated) + 1;
@@ -160,7 +171,12 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "flatsight-extraction: stopping (%llu profiles published, %llu frames unusable)\n",
                  static_cast<unsigned long long>(published.load()),
                  static_cast<unsigned long long>(bad_frames.load()));
+  } catch (const std::exception& e) {
+    // A reader or writer refused at start (DDS Security's permissions, a bad QoS profile): said,
+    // and the participant is still closed, which an abort would not do.
+    std::fprintf(stderr, "flatsight-extraction: %s\n", e.what());
+    rc = 1;
   }
   participant.reset();
-  return 0;
+  return rc;
 }

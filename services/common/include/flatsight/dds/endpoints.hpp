@@ -8,6 +8,7 @@
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -166,6 +167,12 @@ class Reader {
   /// Optional; for large samples (frames) it saves an allocation, its page faults and the zeroing
   /// of the pixel sequence on every sample. At most the queue's capacity is kept.
   void recycle(Received<Sample>&& item) { listener_.recycle(std::move(item)); }
+  /// Fills the pool of spare samples to `count` copies of `prototype` now, at start, and keeps up to
+  /// `count` recycled samples from then on. With `count` >= the queue's capacity + 2 (the queue
+  /// full, one sample in the worker's hands, one being taken), every sample is taken into storage
+  /// made here: the memory a burst after a stall needs is resident from the start instead of
+  /// growing the process by one sample at each new high-water mark.
+  void fill_spares(const Sample& prototype, std::size_t count) { listener_.fill_spares(prototype, count); }
   /// Stops queueing; waiting workers wake up.
   void close() { listener_.queue.close(); }
 
@@ -232,10 +239,15 @@ class Reader {
       std::lock_guard lock(spares_mutex);
       if (spares.size() < max_spares) spares.push_back(std::move(item));
     }
+    void fill_spares(const Sample& prototype, std::size_t count) {
+      std::lock_guard lock(spares_mutex);
+      max_spares = std::max(max_spares, count);
+      while (spares.size() < count) spares.push_back(Received<Sample>{prototype, 0});
+    }
     common::BoundedQueue<Received<Sample>> queue;
     std::mutex spares_mutex;
     std::vector<Received<Sample>> spares;
-    const std::size_t max_spares;
+    std::size_t max_spares;  // guarded by spares_mutex
     std::atomic<int> matched{0};
     std::atomic<std::uint64_t> lost{0};
   };

@@ -201,3 +201,24 @@ TEST_CASE("secured, the whole chain runs and the PLC bridge serves the integrati
     CHECK(s->wait(20) == 0);
   }
 }
+
+TEST_CASE("a service whose identity may not publish says which writer was refused and exits 1, not aborting",
+          "[system][security]") {
+  // The operator's identity may read every topic and publish none: the extraction's and the
+  // integration's first writer is refused. Each must say so and close its participant (an
+  // aborted secured participant once kept the next one from authenticating), exit code 1.
+  const fs::testing::ChainFiles chain = fs::testing::prepare_chain("flatsight-security-refused", "");
+  Process extraction({fs::testing::bin("flatsight-extraction"), "--config", chain.extraction_config},
+                     identity("plant-a", "operator"));
+  Process integration({fs::testing::bin("flatsight-integration"), "--config", chain.integration_config},
+                      identity("plant-a", "operator"));
+  const int extraction_rc = extraction.wait(60);
+  const int integration_rc = integration.wait(60);
+  INFO("extraction: " << extraction.err() << "\nintegration: " << integration.err());
+  CHECK(extraction_rc == 1);
+  CHECK(integration_rc == 1);
+  for (const std::string& err : {extraction.err(), integration.err()}) {
+    CHECK(err.find("cannot create DDS writer on flatsight/") != std::string::npos);
+    CHECK(err.find("terminate") == std::string::npos);
+  }
+}

@@ -133,7 +133,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   int exit_code = 0;
-  {
+  try {
     br::BridgeState state(*map, config.status, fs::common::monotonic_ns());
     fs::dds::HealthPublisher health(*participant, "hmi-bridge");
     fs::dds::Reader<fs::idl::FlatnessProfilePubSubType> flatness(*participant, fs::dds::kFlatnessProfilesTopic, 256);
@@ -348,6 +348,11 @@ int main(int argc, char** argv) {
     flatness.close();
     std::fprintf(stderr, "flatsight-hmi-bridge: stopping (%llu profiles served)\n",
                  static_cast<unsigned long long>(profiles_seen.load()));
+  } catch (const std::exception& e) {
+    // A reader or writer refused at start (DDS Security's permissions, a bad QoS profile): said,
+    // and the participant is still closed, which an abort would not do.
+    std::fprintf(stderr, "flatsight-hmi-bridge: %s\n", e.what());
+    exit_code = 1;
   }
   participant.reset();
   return exit_code;

@@ -71,7 +71,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "flatsight-integration: %s\n", error.c_str());
     return 1;
   }
-  {
+  int rc = 0;
+  try {
     fs::pipeline::StripIntegrator integrator(settings.params);
     // A restart (systemd's Restart=, a crash) numbers on from the strips already on disk instead
     // of writing over strip-1's files.
@@ -244,7 +245,12 @@ int main(int argc, char** argv) {
     speed.close();
     std::fprintf(stderr, "flatsight-integration: stopping (%llu profiles published)\n",
                  static_cast<unsigned long long>(published.load()));
+  } catch (const std::exception& e) {
+    // A reader or writer refused at start (DDS Security's permissions, a bad QoS profile): said,
+    // and the participant is still closed, which an abort would not do.
+    std::fprintf(stderr, "flatsight-integration: %s\n", e.what());
+    rc = 1;
   }
   participant.reset();
-  return 0;
+  return rc;
 }

@@ -472,7 +472,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "flatsight-recorder: %s\n", error.c_str());
     return 1;
   }
-  {
+  int rc = 0;
+  try {
     rec::Recorder recorder(options);
     fs::dds::HealthPublisher health(*participant, "recorder", std::chrono::milliseconds(config.health_period_ms));
     fs::dds::Writer<fs::idl::RecorderStatusPubSubType> status_out(*participant, fs::dds::kRecorderStatusTopic);
@@ -665,7 +666,12 @@ int main(int argc, char** argv) {
                  static_cast<unsigned long long>(s.frames_zlib + s.frames_raw),
                  static_cast<unsigned long long>(s.frames_zlib), static_cast<unsigned long long>(s.frames_raw),
                  static_cast<unsigned long long>(s.dropped));
+  } catch (const std::exception& e) {
+    // A reader or writer refused at start (DDS Security's permissions, a bad QoS profile): said,
+    // and the participant is still closed, which an abort would not do.
+    std::fprintf(stderr, "flatsight-recorder: %s\n", e.what());
+    rc = 1;
   }
   participant.reset();
-  return 0;
+  return rc;
 }

@@ -57,7 +57,8 @@ void usage(FILE* f) {
                "families at the tuning seeds; N frames per family and seed (default 4); the timing\n"
                "loop runs N rounds over the frames (default 20). --realdata: the directory holding\n"
                "ros2_surface_scanner/ (span followed on the laser photo, points on the photo without\n"
-               "laser). --overlay-dir: an overlay PNG of the worst frame of each family. --dump: one\n"
+               "laser). --overlay-dir: overlay PNGs of the worst frame of each family\n"
+               "and of every frame with a false point. --dump: one\n"
                "CSV line per column of every frame (family, frame, column, true row, visible, reported\n"
                "row, state 0 none / 1 measured / 2 filled, region 1 roll path / 2 product).\n");
 }
@@ -230,6 +231,11 @@ int main(int argc, char** argv) {
         worst_i = i;
       }
       f.acc.merge(one);
+      if (!o.overlay_dir.empty() && one.false_points > 0) {
+        const std::string stem = o.overlay_dir + "/" + f.name + "_false_" + std::to_string(i);
+        cv::imwrite(stem + ".png", draw_overlay(frames[i], r));
+        cv::imwrite(stem + "_frame.png", frames[i]);
+      }
     }
     if (!o.overlay_dir.empty()) {
       ex.extract(frames[worst_i], r);

@@ -65,6 +65,9 @@ struct StripeExtractor::Workspace {
   std::vector<char> brk, bridged;
   // Per column: a faint end of a piece at a gap, dropped (not re-detected by the gap stage).
   std::vector<char> trimmed;
+  // Pieces of the kept points (index ranges into mc) for drop_stray_pieces().
+  std::vector<int> piece_first, piece_last;
+  std::vector<char> piece_alive;
   // Smoothing: measured columns, their rows, the smoothed rows; Savitzky-Golay coefficients of
   // the quadratic at the centre of a full window of +-h columns, row h of (H+1) x (2H+1).
   std::vector<int> sc;
@@ -405,11 +408,13 @@ class Run {
     link();
     track();
     trim_gap_ends();
+    drop_stray_pieces();
     fill_gaps();
     finish_status();
   }
 
  private:
+
   // ---- Step 3: local search along the roll path from both sides -----------------------------
   void local_search() {
     res_.roll_left_end = search_side(0, w_, +1);
@@ -899,6 +904,133 @@ class Run {
       ws_.span_start[k] = static_cast<char>(ws_.span_start[j] || start_next);
       start_next = false;
       ++k;
+    }
+    ws_.mc.resize(static_cast<std::size_t>(k));
+    ws_.mr.resize(static_cast<std::size_t>(k));
+    ws_.span_start.resize(static_cast<std::size_t>(k));
+  }
+
+  // ---- Pieces off the stripe that its neighbours continue across -------------------------
+  // Where the stripe is weak (a weak stretch, a laser gap), a stray line beside it can be the only
+  // candidate of its columns and form pieces of its own, which tracking and the gap stage then
+  // join to the stripe (a step of a few pixels across a short gap is within gap_tolerance()).
+  // The pieces here are the runs of kept points (a new one at each spline start and at each gap
+  // of more than kRunGap columns). A group G of 1 to kMaxGroup consecutive pieces between the
+  // pieces L and R is dropped where
+  //  - L and R continue each other across G (the gap stage's test: the Hermite bridge from L's
+  //    last point to R's first meets both within gap_tolerance(), over at most max_gap_columns),
+  //  - G continues neither: each end of each of its pieces lies more than link_epsilon_px off
+  //    that bridge, and G's outer ends also off the straight extrapolation of the neighbour next
+  //    to them (its end slope),
+  //  - and G has fewer points than the stripe on each side of it (L or R with up to kMaxChain
+  //    pieces beyond it that continue it, the same test).
+  // The gap stage then bridges L to R; it re-detects the stripe under G except where G lies
+  // within the centre-of-mass window (peak_half_window_px + 1 + link_epsilon_px) of the bridge,
+  // where G would pull what is found there. Where the neighbours do not continue each other, G
+  // stays: a wrong link is worse than a gap, but so is removing the stripe on no evidence.
+  void drop_stray_pieces() {
+    constexpr int kRunGap = 3;
+    constexpr int kMaxChain = 4;  // pieces counted beyond each neighbour
+    constexpr int kMaxGroup = 4;  // pieces dropped together
+    const int n = static_cast<int>(ws_.mc.size());
+    if (n == 0 || !two_candidates()) return;
+    const int* mc = ws_.mc.data();
+    const float* mr = ws_.mr.data();
+    const double eps = p_.link_epsilon_px;
+    // Pieces [first, last] as index ranges into mc.
+    ws_.piece_first.clear();
+    ws_.piece_last.clear();
+    for (int i = 0; i < n; ++i) {
+      if (i == 0 || ws_.span_start[i] || mc[i] - mc[i - 1] - 1 > kRunGap) ws_.piece_first.push_back(i);
+      if (i + 1 == n || ws_.span_start[i + 1] || mc[i + 1] - mc[i] - 1 > kRunGap) ws_.piece_last.push_back(i);
+    }
+    const int np = static_cast<int>(ws_.piece_first.size());
+    if (np < 3) return;
+    ws_.piece_alive.assign(static_cast<std::size_t>(np), 1);
+    auto size = [&](int k) { return ws_.piece_last[k] - ws_.piece_first[k] + 1; };
+    // The Hermite from the end of piece a to the start of piece b (a before b), slopes from up to
+    // kSlopePoints of each within kSlopeColumns.
+    auto link = [&](int a, int b) {
+      const int ja = ws_.piece_last[a], jb = ws_.piece_first[b];
+      int l0 = ja;
+      while (l0 > ws_.piece_first[a] && ja - l0 < kSlopePoints && mc[ja] - mc[l0 - 1] <= kSlopeColumns) --l0;
+      int r1 = jb;
+      while (r1 < ws_.piece_last[b] && r1 - jb < kSlopePoints && mc[r1 + 1] - mc[jb] <= kSlopeColumns) ++r1;
+      return Hermite{static_cast<double>(mc[ja]), mr[ja], ls_slope(mc, mr, l0, ja),
+                     static_cast<double>(mc[jb]), mr[jb], ls_slope(mc, mr, jb, r1)};
+    };
+    auto joins = [&](int a, int b) {
+      if (mc[ws_.piece_first[b]] - mc[ws_.piece_last[a]] - 1 > p_.max_gap_columns) return false;
+      const Hermite h = link(a, b);
+      return continues(h, gap_tolerance(h));
+    };
+    auto alive_step = [&](int k, int dir) {
+      for (k += dir; k >= 0 && k < np; k += dir)
+        if (ws_.piece_alive[k]) return k;
+      return -1;
+    };
+    // Points of piece k and of the pieces beyond it (direction dir) that continue it.
+    auto chain = [&](int k, int dir) {
+      int total = size(k);
+      for (int m = 0; m < kMaxChain; ++m) {
+        const int nx = alive_step(k, dir);
+        if (nx < 0 || !(dir > 0 ? joins(k, nx) : joins(nx, k))) break;
+        total += size(nx);
+        k = nx;
+      }
+      return total;
+    };
+    auto& d = res_.diagnostics;
+    bool changed = true;
+    while (changed) {
+      changed = false;
+      for (int k = alive_step(-1, +1); k >= 0 && !changed; k = alive_step(k, +1)) {
+        const int l = alive_step(k, -1);
+        if (l < 0) continue;
+        // The group G of pieces k .. e (up to kMaxGroup of them) between l and r.
+        int e = k, g_size = size(k);
+        for (int m = 1; m <= kMaxGroup && !changed; ++m) {
+          if (m > 1) {
+            e = alive_step(e, +1);
+            if (e < 0) break;
+            g_size += size(e);
+          }
+          const int r = alive_step(e, +1);
+          if (r < 0) break;
+          if (!joins(l, r)) continue;
+          const Hermite h = link(l, r);
+          const int i0 = ws_.piece_first[k], i1 = ws_.piece_last[e];
+          // Each end of each piece of G off the bridge; G's outer ends also off the straight
+          // extrapolation of the neighbour next to them (h.m0, h.m1: their end slopes).
+          bool off = std::abs(mr[i0] - (h.y0 + h.m0 * (mc[i0] - h.x0))) > eps &&
+                     std::abs(mr[i1] - (h.y1 + h.m1 * (mc[i1] - h.x1))) > eps;
+          for (int q = k; off && q >= 0 && q <= e; q = alive_step(q, +1)) {
+            const int f = ws_.piece_first[q], t = ws_.piece_last[q];
+            off = std::abs(mr[f] - h(mc[f])) > eps && std::abs(mr[t] - h(mc[t])) > eps;
+          }
+          if (!off || g_size >= chain(l, -1) || g_size >= chain(r, +1)) continue;
+          // Where G runs within the centre-of-mass window of the bridge, it would pull what the
+          // gap stage re-detects there towards it: those columns are bridged, not re-detected.
+          const double near = p_.peak_half_window_px + 1 + eps;
+          for (int q = k; q >= 0 && q <= e; q = alive_step(q, +1)) {
+            for (int i = ws_.piece_first[q]; i <= ws_.piece_last[q]; ++i)
+              if (std::abs(mr[i] - h(mc[i])) <= near) ws_.trimmed[mc[i]] = 1;
+            ws_.piece_alive[q] = 0;
+            ++d.pieces_dropped;
+          }
+          changed = true;
+        }
+      }
+    }
+    int k = 0;
+    for (int p = 0; p < np; ++p) {
+      if (!ws_.piece_alive[p]) continue;
+      for (int i = ws_.piece_first[p]; i <= ws_.piece_last[p]; ++i) {
+        ws_.mc[k] = ws_.mc[i];
+        ws_.mr[k] = ws_.mr[i];
+        ws_.span_start[k] = ws_.span_start[i];
+        ++k;
+      }
     }
     ws_.mc.resize(static_cast<std::size_t>(k));
     ws_.mr.resize(static_cast<std::size_t>(k));

@@ -99,6 +99,24 @@ TEST_CASE("every stray kind with laser gaps and a saturated stripe: followed acr
   CHECK(a.bridged_over_2px_percent() <= 1.0);  // extraction accuracy goal
 }
 
+TEST_CASE("a stray line that is the only peak over a weak stretch is not linked into the stripe", "[stripe][stray]") {
+  // Tuning seeds of stray_combined with such frames: seed 1 frame 32 (a line 4 px below the
+  // stripe across a laser gap, in four pieces), seed 5 frames 7, 14 and 17 (lines 17, 3-4 and
+  // 8.5 px above weak stretches). The extraction before drop_stray_pieces() had 97 and 192 false
+  // points here; now the stripe's pieces on both sides are bridged under the line.
+  const auto& split = sim::stray_evaluation_split();
+  REQUIRE(split.tuning_seeds.size() >= 5);
+  const AccuracyStats a = run("stray_combined", {split.tuning_seeds[0]}, 1, 33);
+  const AccuracyStats b = run("stray_combined", {split.tuning_seeds[4]}, 1, 18);
+  INFO("seed 1: false " << a.false_points << ", bridged > 2 px " << a.bridged_over_2px << " of " << a.bridged
+                        << "; seed 5: false " << b.false_points << ", bridged > 2 px " << b.bridged_over_2px
+                        << " of " << b.bridged);
+  CHECK(a.false_points == 0);
+  CHECK(b.false_points == 0);
+  CHECK(a.bridged_over_2px_percent() <= 1.0);  // extraction accuracy goal
+  CHECK(b.bridged_over_2px_percent() <= 1.0);
+}
+
 TEST_CASE("held-out stray light (slanted, dashed segments; every kind at once): wrong links stay rare", "[stripe][stray]") {
   const auto& split = sim::stray_evaluation_split();
   for (const auto& name : split.heldout_families) {

@@ -47,6 +47,7 @@ struct ExtractionDiagnostics {
   int columns_found = 0;        ///< columns with a significant peak (step 1, before linking)
   int columns_ambiguous = 0;    ///< global-area columns where a second peak competes with the first
   int columns_tracked = 0;      ///< ambiguous columns taken by tracking a kept spline into them
+  int pieces_dropped = 0;       ///< pieces off the stripe between neighbours that continue each other
   int columns_measured = 0;     ///< columns reported as kMeasured
   int columns_filled = 0;       ///< columns reported as kFilled
   int gaps_filled = 0;          ///< gaps (runs of columns) bridged by stage 3 or the roll path

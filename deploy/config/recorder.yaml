@@ -43,6 +43,7 @@ configs: {}                   # service: configuration file, each recorded as fl
 playback:                     # START_PLAYBACK (`flatsight record play FILE --rate R|max`)
   flow_window: 2              # rate max: frames without their strip profile before the next waits; 0: none
   credit_timeout_s: 2.0       # rate max: the longest wait for a frame's strip profile
+  frames: raw                 # raw: frames stored zlib are inflated; stored: published as stored (zlib), for readers that inflate
 
 status_period_ms: 1000        # flatsight/recorder/status at least this often (and on every change)
 health:

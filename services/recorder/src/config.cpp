@@ -89,6 +89,7 @@ bool load_config(const std::string& path, const std::vector<std::string>& topics
     out.playback_flow_window = static_cast<int>(playback.integer("flow_window", out.playback_flow_window, 0, 64));
     out.playback_credit_timeout_s =
         playback.number("credit_timeout_s", out.playback_credit_timeout_s, 0.001, 3600.0);
+    out.playback_frames_stored = playback.choice("frames", "raw", {"raw", "stored"}) == "stored";
     out.status_period_ms = static_cast<int>(config.integer("status_period_ms", out.status_period_ms, 50, 60000));
     out.health_period_ms =
         static_cast<int>(config.section("health").integer("period_ms", out.health_period_ms, 100, 60000));

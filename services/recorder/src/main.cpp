@@ -309,8 +309,8 @@ class PublishSink : public fs::dds::PlaybackSink {
 /// recording source: as fast as the chain takes the frames, none lost on the best-effort topic.
 class Playback {
  public:
-  Playback(fs::dds::Participant& p, int flow_window, double credit_timeout_s)
-      : participant_(p), flow_window_(flow_window), credit_timeout_s_(credit_timeout_s) {}
+  Playback(fs::dds::Participant& p, int flow_window, double credit_timeout_s, bool frames_stored)
+      : participant_(p), flow_window_(flow_window), credit_timeout_s_(credit_timeout_s), frames_stored_(frames_stored) {}
   ~Playback() { stop(); }
   /// Opens `path` and starts playing; false with the reason in *error. *how: the pacing, in words.
   bool start(const std::string& path, double rate, std::string* error, std::string* how) {
@@ -318,6 +318,7 @@ class Playback {
     fs::dds::PlaybackOptions options;
     options.max = rate <= 0.0;
     options.rate = rate > 0.0 ? rate : 1.0;
+    options.inflate = !frames_stored_;
     const bool credits = options.max && flow_window_ > 0;
     if (credits) {
       options.flow_window = flow_window_;
@@ -349,6 +350,7 @@ class Playback {
       std::snprintf(text, sizeof text, "at rate %g", options.rate);
     }
     *how = text;
+    if (frames_stored_) *how += ", frames as stored";
     done_ = false;
     thread_ = std::thread([this] {
       const auto played = player_->play(*sink_);
@@ -381,6 +383,7 @@ class Playback {
   fs::dds::Participant& participant_;
   int flow_window_;
   double credit_timeout_s_;
+  bool frames_stored_;
   std::unique_ptr<fs::dds::RecordingPlayer> player_;
   std::unique_ptr<PublishSink> sink_;
   std::unique_ptr<fs::dds::Reader<fs::idl::StripProfilePubSubType>> profiles_;
@@ -494,7 +497,8 @@ int main(int argc, char** argv) {
       }
     };
     subscribe(options.topics);
-    Playback playback(*participant, config.playback_flow_window, config.playback_credit_timeout_s);
+    Playback playback(*participant, config.playback_flow_window, config.playback_credit_timeout_s,
+                      config.playback_frames_stored);
 
     std::atomic<std::uint64_t> commands_received{0};
     std::uint64_t commands_dropped_seen = 0;

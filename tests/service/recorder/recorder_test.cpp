@@ -596,8 +596,12 @@ TEST_CASE("the configuration is read with its defaults and its errors name the f
   const std::string good = dir + "/recorder.yaml";
   std::ofstream(good) << "recordings_dir: rec\nmode: per-strip\npre_trigger_s: 10\ntopics: [flatsight/frames]\n"
                          "compression: {workers: 1, level: 2}\nfile: {chunk_size_kb: 1024, fsync: every_chunk}\n"
-                         "calibration: cal.yaml\nconfigs: {acquisition: acquisition.yaml}\n";
+                         "calibration: cal.yaml\nconfigs: {acquisition: acquisition.yaml}\n"
+                         "playback: {flow_window: 3, frames: stored}\n";
+  CHECK_FALSE(c.playback_frames_stored);  // the default: frames inflated, published RAW
   REQUIRE(rec::load_config(good, topics, c, &errors));
+  CHECK(c.playback_flow_window == 3);
+  CHECK(c.playback_frames_stored);
   CHECK(c.recorder.recordings_dir == dir + "/rec");
   CHECK(c.recorder.mode == rec::Mode::per_strip);
   CHECK(c.recorder.pre_trigger_s == 10.0);
@@ -605,12 +609,16 @@ TEST_CASE("the configuration is read with its defaults and its errors name the f
   CHECK(c.recorder.writer.chunk_size_bytes == 1024 * 1024);
   CHECK(c.recorder.config_files.at("acquisition") == dir + "/acquisition.yaml");
   const std::string bad = dir + "/bad.yaml";
-  std::ofstream(bad) << "mode: sometimes\ntopics: [flatsight/nope]\ncompression: {workers: 0}\nfsync: always\n";
+  std::ofstream(bad) << "mode: sometimes\ntopics: [flatsight/nope]\ncompression: {workers: 0}\nfsync: always\n"
+                        "playback: {frames: inflated}\n";
   CHECK_FALSE(rec::load_config(bad, topics, c, &errors));
-  REQUIRE(errors.size() == 4);
+  REQUIRE(errors.size() == 5);
   for (const auto& e : errors) CHECK(e.find(bad) != std::string::npos);
   INFO(errors[0] << "\n" << errors[1] << "\n" << errors[2] << "\n" << errors[3]);
   CHECK(std::count_if(errors.begin(), errors.end(), [](const std::string& e) { return e.find("mode") != std::string::npos; }) == 1);
   CHECK(std::count_if(errors.begin(), errors.end(), [](const std::string& e) { return e.find("fsync") != std::string::npos; }) == 1);
+  CHECK(std::count_if(errors.begin(), errors.end(), [](const std::string& e) {
+          return e.find("'playback.frames'") != std::string::npos && e.find("inflated") != std::string::npos;
+        }) == 1);
   fsys::remove_all(dir);
 }

@@ -19,6 +19,10 @@ struct RecorderConfig {
   /// flatsight/strip_profiles, the extraction's answer) before the next waits; 0: no flow control.
   int playback_flow_window = 2;
   double playback_credit_timeout_s = 2.0;  ///< the longest wait for such a credit
+  /// START_PLAYBACK: true (`playback.frames: stored`) publishes frames stored ZLIB as stored,
+  /// without inflating them (PlaybackOptions::inflate false; the extraction inflates them);
+  /// false (`raw`, the default) publishes them RAW, as the camera gave them.
+  bool playback_frames_stored = false;
   int status_period_ms = 1000;          ///< status published at least this often
   int health_period_ms = 1000;
 };

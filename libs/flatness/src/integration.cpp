@@ -31,6 +31,8 @@ bool finite_positive(double v) { return std::isfinite(v) && v > 0.0; }
 constexpr double kMinAdvanceM = 1e-9;  // below this the strip has not moved (standstill)
 // Positions are sums of many small steps: a frame this close to an interval end reaches it.
 constexpr double kReachM = 1e-9;
+// An end of a loss this close to the start of the next interval of the grid keeps the grid, m.
+constexpr double kAnchorSnapM = 1e-6;
 
 }  // namespace
 
@@ -190,6 +192,11 @@ void FlatnessIntegrator::begin_strip(std::string strip_id) {
   carry_ = FrameRecord{};
   still_ = FrameRecord{};
   next_interval_ = 0;
+  grid_origin_m_ = 0.0;
+  grid_origin_interval_ = 0;
+  anchor_pending_ = false;
+  last_end_m_ = 0.0;
+  in_hole_run_ = false;
   done_.clear();
   frames_accepted_ = 0;
   frames_rejected_total_ = 0;
@@ -422,6 +429,17 @@ void FlatnessIntegrator::integrate_frame(const Pending& p, double v, bool missin
     if (rec.hole_before) {
       ++holes_all_;
       hole_m_all_ += ds;
+      if (!in_hole_run_) hole_run_from_m_ = prev_s_m_;
+      in_hole_run_ = true;
+      hole_run_to_m_ = s;
+    } else if (in_hole_run_) {
+      // The first stretch measured after a loss: a loss of at least an interval starts the grid
+      // of intervals again where the measurement resumed (see IntegrationParams::realign_after_loss).
+      in_hole_run_ = false;
+      if (params_.realign_after_loss && hole_run_to_m_ - hole_run_from_m_ >= params_.interval_m) {
+        anchor_pending_ = true;
+        anchor_m_ = hole_run_to_m_;
+      }
     }
   }
   // Faults carried over from dropped standstill frames.
@@ -456,8 +474,22 @@ void FlatnessIntegrator::integrate_frame(const Pending& p, double v, bool missin
 void FlatnessIntegrator::complete_intervals(bool strip_end) noexcept {
   const std::size_t n = static_cast<std::size_t>(n_);
   while (!records_.empty()) {
-    const double a = static_cast<double>(next_interval_) * step_m_;
-    const double b = a + params_.interval_m;
+    const double a = interval_start(next_interval_);
+    double b = a + params_.interval_m;
+    if (anchor_pending_) {
+      if (a + kAnchorSnapM < anchor_m_) {
+        b = std::min(b, anchor_m_);  // began in the loss (it is longer than L): ends where it ends
+      } else {
+        // Every interval that began in the loss is out: the next begins where it ended, unless the
+        // grid's own start is there (within kAnchorSnapM) or an interval already reached past it.
+        anchor_pending_ = false;
+        if (a - anchor_m_ > kAnchorSnapM && last_end_m_ <= anchor_m_ + kAnchorSnapM) {
+          grid_origin_m_ = anchor_m_;
+          grid_origin_interval_ = next_interval_;
+          continue;
+        }
+      }
+    }
     // The material at b must have passed the line on every fibre (see laser_tan).
     const double k_tan = params_.laser_tan * 1e-3;
     auto passed = [&](std::size_t row) {
@@ -502,13 +534,14 @@ void FlatnessIntegrator::complete_intervals(bool strip_end) noexcept {
     FlatnessProfile& prof = done_.back();
     compute_profile(w, next_interval_, a, b, params_, scratch_, prof);
     prof.strip_id = strip_id_;
+    last_end_m_ = b;
     ++next_interval_;
   }
 }
 
 void FlatnessIntegrator::trim() noexcept {
   const std::size_t n = static_cast<std::size_t>(n_);
-  const double a = static_cast<double>(next_interval_) * step_m_;
+  const double a = interval_start(next_interval_);
   // Keep from the last record with s <= a (the next interval's first stretch starts there).
   auto ub = std::upper_bound(records_.begin(), records_.end(), a,
                              [](double x, const FrameRecord& r) { return x < r.s_m; });

@@ -11,11 +11,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -24,6 +26,8 @@
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
+
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 
 #include <flatsight/idl/FlatnessProfilePubSubTypes.h>
 #include <flatsight/idl/HealthPubSubTypes.h>
@@ -82,17 +86,65 @@ std::string long_strip_scenario(const std::string& dir, double length_m) {
   return path;
 }
 
+/// The deployed one-host profile, or FLATSIGHT_FAULTS_DDS_PROFILES (to compare another one).
+std::string dds_profiles() {
+  const char* other = std::getenv("FLATSIGHT_FAULTS_DDS_PROFILES");
+  return other != nullptr && *other != '\0' ? other : fs::testing::source_dir() + "/deploy/fastdds/one_host.xml";
+}
+
+/// When the test's participant discovered each service's participant (PDP) and the first
+/// writer of it (EDP), by the participant names the services give (flatsight-<service>).
+class DiscoveryLog : public eprosima::fastdds::dds::DomainParticipantListener {
+ public:
+  void on_participant_discovery(eprosima::fastdds::dds::DomainParticipant*,
+                                eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
+    if (info.status != eprosima::fastrtps::rtps::ParticipantDiscoveryInfo::DISCOVERED_PARTICIPANT) return;
+    std::lock_guard lock(mutex_);
+    std::string name = info.info.m_participantName.to_string();
+    if (name.rfind("flatsight-", 0) == 0) name = name.substr(10);
+    names_[info.info.m_guid.guidPrefix] = name;
+    participant_ns_[name] = now_ns();
+  }
+  void on_publisher_discovery(eprosima::fastdds::dds::DomainParticipant*,
+                              eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
+    if (info.status != eprosima::fastrtps::rtps::WriterDiscoveryInfo::DISCOVERED_WRITER) return;
+    std::lock_guard lock(mutex_);
+    const auto it = names_.find(info.info.guid().guidPrefix);
+    if (it != names_.end()) writer_ns_.emplace(it->second, now_ns());
+  }
+  /// The latest discovery of `name`'s participant, and the first writer after `since_ns` (0: none).
+  std::pair<std::int64_t, std::int64_t> of(const std::string& name, std::int64_t since_ns) const {
+    std::lock_guard lock(mutex_);
+    const auto p = participant_ns_.find(name);
+    std::int64_t w = 0;
+    const auto range = writer_ns_.equal_range(name);
+    for (auto it = range.first; it != range.second; ++it) {
+      if (it->second >= since_ns && (w == 0 || it->second < w)) w = it->second;
+    }
+    return {p == participant_ns_.end() ? 0 : p->second, w};
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::map<eprosima::fastrtps::rtps::GuidPrefix_t, std::string> names_;
+  std::map<std::string, std::int64_t> participant_ns_;
+  std::multimap<std::string, std::int64_t> writer_ns_;
+};
+
 /// The chain's processes, the test's DDS readers, what they received.
 class Chain {
  public:
   explicit Chain(const std::string& prefix) : files_(fs::testing::prepare_chain(prefix)) {
     env_ = {{"FLATSIGHT_DOMAIN", std::to_string(fs::testing::test_domain())},
-            {"FLATSIGHT_DDS_PROFILES", fs::testing::source_dir() + "/deploy/fastdds/one_host.xml"}};
+            {"FLATSIGHT_DDS_PROFILES", dds_profiles()}};
     setenv("FLATSIGHT_DOMAIN", env_.at("FLATSIGHT_DOMAIN").c_str(), 1);
     setenv("FLATSIGHT_DDS_PROFILES", env_.at("FLATSIGHT_DDS_PROFILES").c_str(), 1);
     std::string error;
     participant_ = fs::dds::Participant::create({}, &error);
     REQUIRE(participant_);
+    // Discovery callbacks only: with the data statuses in its mask the participant's listener
+    // would take the readers' data (on_data_on_readers) from them.
+    participant_->get()->set_listener(&discovery_, eprosima::fastdds::dds::StatusMask::none());
     profiles_ = std::make_unique<fs::dds::Reader<fs::idl::FlatnessProfilePubSubType>>(
         *participant_, fs::dds::kFlatnessProfilesTopic, 1024);
     health_ = std::make_unique<fs::dds::Reader<fs::idl::HealthPubSubType>>(*participant_, fs::dds::kHealthTopic, 1024);
@@ -126,6 +178,35 @@ class Chain {
     auto argv = argv_.at(name);
     argv.insert(argv.end(), extra.begin(), extra.end());
     processes_[name] = std::make_unique<Process>(argv, env_);
+    // The line each service prints once its configuration is read and its DDS entities exist.
+    ready_[name] = {name == "acquisition" ? "flatsight-acquisition: domain " : ": running on domain", 0};
+  }
+  const DiscoveryLog& discovery() const { return discovery_; }
+  /// When the latest start of `name` printed its ready line (0: not yet).
+  std::int64_t ready_ns(const std::string& name) const { return ready_.at(name).ns; }
+  /// The frame source's longest pause among the frames the extraction turned into strip profiles
+  /// with stamps in [from_ns, to_ns]: the longest time between two consecutively numbered frames
+  /// beyond the median spacing (one frame period). Returns the pause (s) and its start (0: none).
+  std::pair<double, std::int64_t> longest_pause(std::int64_t from_ns, std::int64_t to_ns) const {
+    std::vector<std::int64_t> spacing;
+    for (std::size_t i = 1; i < frames_.size(); ++i) {
+      if (frames_[i].seq == frames_[i - 1].seq + 1) spacing.push_back(frames_[i].stamp_ns - frames_[i - 1].stamp_ns);
+    }
+    if (spacing.empty()) return {0.0, 0};
+    std::nth_element(spacing.begin(), spacing.begin() + static_cast<std::ptrdiff_t>(spacing.size() / 2), spacing.end());
+    const std::int64_t median = spacing[spacing.size() / 2];
+    std::int64_t longest = 0, at = 0;
+    for (std::size_t i = 1; i < frames_.size(); ++i) {
+      const auto& a = frames_[i - 1];
+      const auto& b = frames_[i];
+      if (b.seq != a.seq + 1 || a.stamp_ns < from_ns || b.stamp_ns > to_ns) continue;
+      const std::int64_t gap = b.stamp_ns - a.stamp_ns - median;  // beyond one period
+      if (gap > longest) {
+        longest = gap;
+        at = a.stamp_ns;
+      }
+    }
+    return {1e-9 * static_cast<double>(longest), at};
   }
   Process& process(const std::string& name) { return *processes_.at(name); }
   void kill(const std::string& name) {
@@ -150,6 +231,10 @@ class Chain {
       read_health();
       while (auto sp = strip_profiles_->pop_for(std::chrono::milliseconds(0))) {
         strip_profile_ns_.push_back(now_ns());
+        frames_.push_back({sp->sample.frame_seq(), sp->sample.stamp_ns()});
+      }
+      for (auto& [name, w] : ready_) {
+        if (w.ns == 0 && processes_.at(name)->err().find(w.marker) != std::string::npos) w.ns = now_ns();
       }
     } while (std::chrono::steady_clock::now() < until);
   }
@@ -226,6 +311,7 @@ class Chain {
 
   fs::testing::ChainFiles files_;
   std::map<std::string, std::string> env_;
+  DiscoveryLog discovery_;  // outlives the participant
   std::unique_ptr<fs::dds::Participant> participant_;
   std::unique_ptr<fs::dds::Reader<fs::idl::FlatnessProfilePubSubType>> profiles_;
   std::unique_ptr<fs::dds::Reader<fs::idl::HealthPubSubType>> health_;
@@ -234,6 +320,16 @@ class Chain {
   std::map<std::string, std::int64_t> first_report_;
   std::unique_ptr<fs::dds::Reader<fs::idl::StripProfilePubSubType>> strip_profiles_;
   std::vector<std::int64_t> strip_profile_ns_;
+  struct FrameSeen {
+    std::uint64_t seq;
+    std::int64_t stamp_ns;
+  };
+  std::vector<FrameSeen> frames_;  // frame numbers and stamps of the strip profiles received
+  struct Ready {
+    std::string marker;
+    std::int64_t ns;
+  };
+  std::map<std::string, Ready> ready_;
   std::vector<Seen> seen_;
   std::map<std::string, std::vector<std::string>> argv_;
   std::map<std::string, std::unique_ptr<Process>> processes_;
@@ -245,29 +341,36 @@ struct FaultResult {
   std::string fault;
   std::int64_t down_ns = 0;        // kill / source lost
   std::int64_t back_ns = 0;        // restart / source back
+  double ready_s = -1.0;           // restart -> the restarted service printed its ready line
+  double participant_s = -1.0;     // restart -> the test's participant discovered its participant
+  double writer_s = -1.0;          // restart -> ... and its first writer
   double first_report_s = -1.0;    // restart -> the restarted service's first health report
   double first_strip_profile_s = -1.0;  // back -> first strip profile from the extraction
   double first_profile_s = -1.0;   // back -> first profile of any quality
   double head_in_s = -1.0;         // restart -> a restarted integration logs its first strip's head
   double first_usable_s = -1.0;    // back -> first usable profile
+  double pause_s = 0.0;            // the frame source's longest pause from down to 5 s after back
+  double pause_at_s = 0.0;         // when it began, from back
   int around = 0;                  // profiles whose stamps overlap [down, back]
   int wrong = 0;                   // of which published without a loss flag
   int usable_around = 0;           // of which usable
   std::uint32_t flags_around = 0;  // OR of their flags
   std::uint32_t flags_after = 0;   // OR of the flags of the profiles after back (within 5 s)
   std::map<std::string, std::int64_t> counted;  // counters' growth over the fault
+  std::string after;  // the profiles from back to the first usable one: received s, start-end m, flags, coverage
 };
 
 void print(const FaultResult& r) {
   std::string counted;
   for (const auto& [k, v] : r.counted) counted += (counted.empty() ? "" : ", ") + ("\"" + k + "\": " + std::to_string(v));
-  std::printf("fault {\"fault\": \"%s\", \"down_s\": %.2f, \"first_report_s\": %.2f, \"first_strip_profile_s\": %.2f, "
+  std::printf("fault {\"fault\": \"%s\", \"down_s\": %.2f, \"ready_s\": %.2f, \"participant_s\": %.2f, \"writer_s\": %.2f, \"first_report_s\": %.2f, \"first_strip_profile_s\": %.2f, "
               "\"head_in_s\": %.2f, \"first_profile_s\": %.2f, \"first_usable_s\": %.2f, "
               "\"profiles_around\": %d, \"usable_around\": %d, \"unflagged_around\": %d, \"flags_around\": %u, "
-              "\"flags_after\": %u, \"load\": %.2f, \"counted\": {%s}}\n",
-              r.fault.c_str(), 1e-9 * static_cast<double>(r.back_ns - r.down_ns), r.first_report_s,
+              "\"flags_after\": %u, \"pause_s\": %.3f, \"pause_at_s\": %.2f, \"load\": %.2f, \"counted\": {%s}, "
+              "\"after\": [%s]}\n",
+              r.fault.c_str(), 1e-9 * static_cast<double>(r.back_ns - r.down_ns), r.ready_s, r.participant_s, r.writer_s, r.first_report_s,
               r.first_strip_profile_s, r.head_in_s, r.first_profile_s,
-              r.first_usable_s, r.around, r.usable_around, r.wrong, r.flags_around, r.flags_after, load_average(), counted.c_str());
+              r.first_usable_s, r.around, r.usable_around, r.wrong, r.flags_around, r.flags_after, r.pause_s, r.pause_at_s, load_average(), counted.c_str(), r.after.c_str());
   std::fflush(stdout);
 }
 
@@ -277,6 +380,14 @@ void measure(const Chain& chain, FaultResult& r) {
     if (s.received_ns >= r.back_ns && r.first_profile_s < 0.0)
       r.first_profile_s = 1e-9 * static_cast<double>(s.received_ns - r.back_ns);
     if (s.received_ns >= r.back_ns) r.flags_after |= s.flags;
+    if (s.received_ns >= r.back_ns && (r.after.empty() || r.after.back() != '!')) {
+      char item[160];
+      std::snprintf(item, sizeof item, "%s[%.2f, %.2f, %.2f, %u, %.2f]", r.after.empty() ? "" : ", ",
+                    1e-9 * static_cast<double>(s.received_ns - r.back_ns), s.start_m, s.end_m, s.flags,
+                    static_cast<double>(s.coverage));
+      r.after += item;
+      if (s.usable()) r.after += "!";
+    }
     // Its material passed the laser while the fault lasted (stamps are CLOCK_MONOTONIC here).
     if (s.end_stamp_ns > r.down_ns && s.start_stamp_ns < r.back_ns) {
       ++r.around;
@@ -291,6 +402,10 @@ void measure(const Chain& chain, FaultResult& r) {
   if (const Seen* s = chain.first_usable_since(r.back_ns)) {
     r.first_usable_s = 1e-9 * static_cast<double>(s->received_ns - r.back_ns);
   }
+  if (!r.after.empty() && r.after.back() == '!') r.after.pop_back();
+  const auto [pause_s, pause_at_ns] = chain.longest_pause(r.down_ns, r.back_ns + 5'000'000'000);
+  r.pause_s = pause_s;
+  if (pause_at_ns != 0) r.pause_at_s = 1e-9 * static_cast<double>(pause_at_ns - r.back_ns);
 }
 
 std::map<std::string, std::int64_t> snapshot(const Chain& chain, const std::vector<std::string>& keys) {
@@ -381,6 +496,11 @@ TEST_CASE("each service killed with SIGKILL mid-strip and started 2 s later: the
     chain.pump(1000);  // the counters of the reports after it
     measure(chain, r);
     if (const auto t = chain.first_report_ns(name, pid); t > 0) r.first_report_s = 1e-9 * static_cast<double>(t - r.back_ns);
+    if (const auto t = chain.ready_ns(name); t > 0) r.ready_s = 1e-9 * static_cast<double>(t - r.back_ns);
+    if (const auto [p, w] = chain.discovery().of(name, r.back_ns); p > r.back_ns) {
+      r.participant_s = 1e-9 * static_cast<double>(p - r.back_ns);
+      if (w > 0) r.writer_s = 1e-9 * static_cast<double>(w - r.back_ns);
+    }
     growth(chain, before, r);
     print(r);
     results.push_back(r);

@@ -818,17 +818,19 @@ TEST_CASE("a loss of every fibre across an interval's end and the next one's sta
 }
 
 namespace {
-// 10 m of a constant 1 m/s strip at 100 frames/s with frames 200..499 (3 s) never taken; the
-// frames after the loss numbered by `seq_after(i)`. Speed keeps coming throughout.
+// 10 m of a constant 1 m/s strip at 100 frames/s with frames 200..lost_to-1 (3 s by default)
+// never taken; the frames after the loss numbered by `seq_after(i)`. Speed keeps coming throughout.
 struct LossRun {
   std::vector<FlatnessProfile> profiles;
   std::uint64_t source_restarts = 0, holes = 0, frames_missing = 0;
   double hole_m = 0.0;
 };
-LossRun run_with_loss(const std::function<std::uint64_t(std::uint64_t)>& seq_after) {
+LossRun run_with_loss(const std::function<std::uint64_t(std::uint64_t)>& seq_after, std::uint64_t lost_to = 500,
+                      bool realign = true) {
   IntegrationParams params;
   params.fibre_count = 3;
   params.interval_m = 1.0;
+  params.realign_after_loss = realign;
   FlatnessIntegrator integ(params);
   integ.begin_strip("S");
   std::vector<double> h(3, 0.0);
@@ -838,7 +840,7 @@ LossRun run_with_loss(const std::function<std::uint64_t(std::uint64_t)>& seq_aft
   for (std::uint64_t i = 0; i < 1000; ++i) {
     const std::int64_t t = 1'000'000'000 + static_cast<std::int64_t>(i) * 10'000'000;
     integ.add_speed(t, 1.0);
-    if (i >= 200 && i < 500) continue;
+    if (i >= 200 && i < lost_to) continue;
     for (int j = 0; j < 3; ++j) h[static_cast<std::size_t>(j)] = 2.0 * std::sin(2.0 * kPi * (0.01 * i) + j);
     REQUIRE(integ.add_frame(i < 200 ? i : seq_after(i), t, h, ok) == FrameStatus::kAccepted);
     while (integ.pop_profile(p)) r.profiles.push_back(p);
@@ -902,4 +904,59 @@ TEST_CASE("frames lost with a jump in their numbering are counted and their hole
   check_loss_flagged(r);
   CHECK(r.source_restarts == 0);
   CHECK(r.frames_missing == 300);
+}
+
+TEST_CASE("after a loss of an interval or more the intervals start again where the measurement resumed",
+          "[flatness]") {
+  // Frames 200..529 lost: the hole runs from 1.99 m to 5.30 m, off the grid of 1 m intervals.
+  const LossRun r = run_with_loss([](std::uint64_t i) { return i - 530; }, 530);
+  REQUIRE(r.profiles.size() == 10);
+  for (std::size_t k = 0; k < r.profiles.size(); ++k) {
+    const auto& p = r.profiles[k];
+    INFO("interval " << p.interval << " [" << p.start_m << ", " << p.end_m << "] flags " << p.quality.flags
+                     << " coverage " << p.quality.coverage);
+    CHECK(p.interval == k);  // numbered on without a gap
+  }
+  // The grid of k m up to the loss, [5, 5.30] wholly in it (shorter, not usable), then 1 m
+  // intervals from 5.30 m: the first of them measured throughout, usable, unflagged.
+  CHECK(r.profiles[4].start_m == Approx(4.0));
+  CHECK(r.profiles[5].start_m == Approx(5.0));
+  CHECK(r.profiles[5].end_m == Approx(5.30).margin(1e-9));
+  CHECK(r.profiles[5].quality.coverage == Approx(0.0).margin(1e-9));
+  CHECK_FALSE(r.profiles[5].quality.usable);
+  CHECK((r.profiles[5].quality.flags & quality_flags::kFrameGap) != 0);
+  for (std::size_t k = 6; k < r.profiles.size(); ++k) {
+    const auto& p = r.profiles[k];
+    INFO("interval " << p.interval << " [" << p.start_m << ", " << p.end_m << "]");
+    CHECK(p.start_m == Approx(5.30 + static_cast<double>(k - 6)).margin(1e-9));
+    CHECK(p.end_m - p.start_m == Approx(1.0).margin(1e-9));
+    CHECK(p.quality.usable);
+    CHECK(p.quality.flags == 0);
+    CHECK(p.quality.coverage == Approx(1.0).margin(1e-9));
+  }
+  CHECK(r.holes == 1);
+}
+
+TEST_CASE("with realign_after_loss off the grid is kept and the interval a loss ended in is not usable",
+          "[flatness]") {
+  const LossRun r = run_with_loss([](std::uint64_t i) { return i - 530; }, 530, false);
+  REQUIRE(r.profiles.size() == 9);
+  CHECK(r.profiles[5].start_m == Approx(5.0));
+  CHECK(r.profiles[5].end_m == Approx(6.0));
+  CHECK_FALSE(r.profiles[5].quality.usable);  // 0.70 of it measured
+  CHECK(r.profiles[5].quality.coverage == Approx(0.70).margin(0.011));
+  CHECK(r.profiles[6].start_m == Approx(6.0));
+  CHECK(r.profiles[6].quality.usable);
+}
+
+TEST_CASE("a loss shorter than an interval keeps the grid of intervals", "[flatness]") {
+  // Frames 200..279 lost: a hole from 1.99 m to 2.80 m (0.81 m).
+  const LossRun r = run_with_loss([](std::uint64_t i) { return i - 280; }, 280);
+  REQUIRE(r.profiles.size() == 9);
+  for (std::size_t k = 0; k < r.profiles.size(); ++k) {
+    INFO("interval " << r.profiles[k].interval);
+    CHECK(r.profiles[k].start_m == Approx(static_cast<double>(k)).margin(1e-9));
+  }
+  CHECK_FALSE(r.profiles[2].quality.usable);  // [2, 3]: 0.20 of it measured
+  CHECK(r.profiles[3].quality.usable);
 }

@@ -7,7 +7,9 @@
 /// (m, s_0 = 0 at the first frame of the strip), with v the measured speed interpolated linearly
 /// at the frame times. Interval k covers [k * step, k * step + L], L = `interval_m`,
 /// step = L * (1 - `overlap`) (the paper's Fig. 4: overlap 0.5 gives i1, i1', i2, i2', ...), and is
-/// complete, and computed at once, when the first frame with s >= its end arrives.
+/// complete, and computed at once, when the first frame with s >= its end arrives. After a loss
+/// of an interval or more the grid starts again where the measurement resumed
+/// (`IntegrationParams::realign_after_loss`).
 ///
 /// Eq. (9). For fibre j the length over [a, b] is the sum over consecutive valid samples p, q of
 /// sqrt((h_q - h_p)^2 + (s_q - s_p)^2) (h in m), each chord clipped to [a, b] in proportion
@@ -101,6 +103,15 @@ struct IntegrationParams {
   /// frame of a window (one neighbour in it): twice this from the line through the next two
   /// frames inward, and more than 3 times their difference. 0: off. >= 0.
   double trace_despike_mm = 3.0;
+  /// After a loss at least `interval_m` long (holes in a row: a service or the camera down, the
+  /// speed lost), the intervals start again where the measurement resumed instead of keeping the
+  /// grid of k * step: the interval that began before the end of the loss ends there (it lies
+  /// wholly in the loss: coverage 0, kIntervalInvalid, shorter than `interval_m`, its `end_m`
+  /// says so), and the next one begins at the first measured frame after the loss. So the first
+  /// usable profile after a loss comes one interval of strip after the measurement resumed, not
+  /// up to two (the interval the loss ended in could not be usable). false: the grid is kept
+  /// and the interval the loss ended in is published with the coverage it has.
+  bool realign_after_loss = true;
   /// Removal of the rigid vertical motion of the whole strip (flutter, bounce), which eq. (9)
   /// would otherwise fold into every fibre's length through its cross term with the waves (see
   /// docs/flatness.md). Per interval: flat fibres all carry the same height trace, the rigid
@@ -310,6 +321,20 @@ class FlatnessIntegrator {
   double prev_s_m_ = 0.0;
 
   std::uint32_t next_interval_ = 0;
+  // The grid of intervals: interval k starts at grid_origin_m_ + (k - grid_origin_interval_) * step.
+  // A loss of an interval or more moves the origin to where the measurement resumed (anchor_m_,
+  // taken once every interval that began before it is out).
+  double interval_start(std::uint32_t k) const {
+    return grid_origin_m_ + static_cast<double>(k - grid_origin_interval_) * step_m_;
+  }
+  double grid_origin_m_ = 0.0;
+  std::uint32_t grid_origin_interval_ = 0;
+  bool anchor_pending_ = false;
+  double anchor_m_ = 0.0;
+  double last_end_m_ = 0.0;  // end of the last interval completed, m
+  // The run of consecutive holes under way (stretches not integrated), from and to, m.
+  bool in_hole_run_ = false;
+  double hole_run_from_m_ = 0.0, hole_run_to_m_ = 0.0;
   std::deque<FlatnessProfile> done_;
   ProfileScratch scratch_;
 

@@ -2,7 +2,7 @@
 # restarted as systemd does, the speed source and the camera lost for 3 s. One ctest entry per
 # group, each about a minute.
 add_executable(system_faults faults_test.cpp)
-target_link_libraries(system_faults PRIVATE flatsight_catch_main flatsight_test_support flatsight::dds)
+target_link_libraries(system_faults PRIVATE flatsight_catch_main flatsight_test_support flatsight::dds flatsight::flatness)
 target_include_directories(system_faults PRIVATE ${PROJECT_SOURCE_DIR}/tests/system)
 flatsight_set_warnings(system_faults)
 set_target_properties(system_faults PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)

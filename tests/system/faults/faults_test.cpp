@@ -36,6 +36,7 @@
 #include "../chain_setup.hpp"
 #include "flatsight/common/clock.hpp"
 #include "flatsight/dds/endpoints.hpp"
+#include "flatsight/flatness/integration.hpp"
 #include "process.hpp"
 
 namespace fs = flatsight;
@@ -341,6 +342,10 @@ struct FaultResult {
   std::string fault;
   std::int64_t down_ns = 0;        // kill / source lost
   std::int64_t back_ns = 0;        // restart / source back
+  // How far from each end of the fault the integration still measures: a frame takes a speed
+  // sample up to max_speed_age_ns (0.5 s, the configuration's default) before or after it, so the
+  // frames within that of the speed's loss or return have a speed and are measured.
+  std::int64_t held_ns = 0;
   double ready_s = -1.0;           // restart -> the restarted service printed its ready line
   double participant_s = -1.0;     // restart -> the test's participant discovered its participant
   double writer_s = -1.0;          // restart -> ... and its first writer
@@ -388,8 +393,9 @@ void measure(const Chain& chain, FaultResult& r) {
       r.after += item;
       if (s.usable()) r.after += "!";
     }
-    // Its material passed the laser while the fault lasted (stamps are CLOCK_MONOTONIC here).
-    if (s.end_stamp_ns > r.down_ns && s.start_stamp_ns < r.back_ns) {
+    // Its material passed the laser while the fault lasted (stamps are CLOCK_MONOTONIC here),
+    // less what the integration measures by its own rules (held_ns: see FaultResult).
+    if (s.end_stamp_ns > r.down_ns + r.held_ns && s.start_stamp_ns < r.back_ns - r.held_ns) {
       ++r.around;
       r.flags_around |= s.flags;
       if (s.usable()) ++r.usable_around;
@@ -657,6 +663,7 @@ TEST_CASE("the speed source lost for 3 s and the camera unplugged for 3 s mid-st
     const auto before = snapshot(chain, speed_counters);
     FaultResult r;
     r.fault = "speed source lost 3 s";
+    r.held_ns = fs::flatness::IntegrationParams{}.max_speed_age_ns;
     r.down_ns = now_ns();
     peer->signal(SIGKILL);
     peer->wait(5);

@@ -918,7 +918,8 @@ class Run {
   // of more than kRunGap columns). A group G of 1 to kMaxGroup consecutive pieces between the
   // pieces L and R is dropped where
   //  - L and R continue each other across G (the gap stage's test: the Hermite bridge from L's
-  //    last point to R's first meets both within gap_tolerance(), over at most max_gap_columns),
+  //    last point to R's first meets both within gap_tolerance(), over at most max_gap_columns,
+  //    or over more where the gap stage would join L to G and G to R),
   //  - G continues neither: each end of each of its pieces lies more than link_epsilon_px off
   //    that bridge, and G's outer ends also off the straight extrapolation of the neighbour next
   //    to them (its end slope),
@@ -928,10 +929,20 @@ class Run {
   // within the centre-of-mass window (peak_half_window_px + 1 + link_epsilon_px) of the bridge,
   // where G would pull what is found there. Where the neighbours do not continue each other, G
   // stays: a wrong link is worse than a gap, but so is removing the stripe on no evidence.
+  // At the ends of the stripe, where there is no R: the first or last 1 to kMaxGroup pieces G are
+  // dropped where the gap stage would join them to the stripe beside them (piece N) only across
+  // a step: the extrapolations miss by more than 2 link_epsilon_px, and so does the level step
+  // (the level difference across the gap less what the mean of the two slopes accounts for:
+  // zero for a curve of constant curvature, the offset for a line parallel to the stripe), from
+  // the least-squares lines through the kSlopePoints points of each side next to the gap but
+  // the kEndFit at the gap (a faint end bends; both pieces need that many points); and G has at
+  // most a quarter of the points of the stripe beyond N (kEndShare).
   void drop_stray_pieces() {
     constexpr int kRunGap = 3;
     constexpr int kMaxChain = 4;  // pieces counted beyond each neighbour
     constexpr int kMaxGroup = 4;  // pieces dropped together
+    constexpr int kEndShare = 4;  // an end group: at most a quarter of the stripe beside it
+    constexpr int kEndFit = 8;    // end points left out of the step's lines
     const int n = static_cast<int>(ws_.mc.size());
     if (n == 0 || !two_candidates()) return;
     const int* mc = ws_.mc.data();
@@ -997,8 +1008,10 @@ class Run {
           }
           const int r = alive_step(e, +1);
           if (r < 0) break;
-          if (!joins(l, r)) continue;
+          // L and R continue each other; across more than max_gap_columns too where the gap
+          // stage would join L, G and R into one stripe (L to G and G to R within it).
           const Hermite h = link(l, r);
+          if (!joins(l, r) && !(continues(h, gap_tolerance(h)) && joins(l, k) && joins(e, r))) continue;
           const int i0 = ws_.piece_first[k], i1 = ws_.piece_last[e];
           // Each end of each piece of G off the bridge; G's outer ends also off the straight
           // extrapolation of the neighbour next to them (h.m0, h.m1: their end slopes).
@@ -1020,6 +1033,42 @@ class Run {
           }
           changed = true;
         }
+      }
+    }
+    // The ends: G = the first (last) pieces up to e, N = the piece after (before) them.
+    auto step = [&](const Hermite& h) { return std::abs(h.y1 - h.y0 - 0.5 * (h.m0 + h.m1) * (h.x1 - h.x0)); };
+    for (const int dir : {+1, -1}) {
+      int e = alive_step(dir > 0 ? -1 : np, dir);
+      int g_size = 0;
+      for (int m = 1; m <= kMaxGroup && e >= 0; ++m) {
+        g_size += size(e);
+        const int nb = alive_step(e, dir);
+        if (nb < 0) break;
+        const int a = dir > 0 ? e : nb, b = dir > 0 ? nb : e;  // a before b
+        const Hermite h = link(a, b);
+        const bool joined = mc[ws_.piece_first[b]] - mc[ws_.piece_last[a]] - 1 <= p_.max_gap_columns &&
+                            continues(h, gap_tolerance(h));
+        // The step from the least-squares lines through each side's kSlopePoints points next to
+        // the gap but the last kEndFit (a faint end bends), where both sides have that many.
+        const bool firm = size(a) >= kEndFit + kSlopePoints && size(b) >= kEndFit + kSlopePoints;
+        Hermite lines = h;
+        if (firm) {
+          const int la1 = ws_.piece_last[a] - kEndFit, la0 = la1 - kSlopePoints + 1;
+          const int lb0 = ws_.piece_first[b] + kEndFit, lb1 = lb0 + kSlopePoints - 1;
+          lines.y0 = ls_line_at(mc, mr, la0, la1, h.x0);
+          lines.m0 = ls_slope(mc, mr, la0, la1);
+          lines.y1 = ls_line_at(mc, mr, lb0, lb1, h.x1);
+          lines.m1 = ls_slope(mc, mr, lb0, lb1);
+        }
+        if (joined && firm && !continues(h, 2 * eps) && step(lines) > 2 * eps && kEndShare * g_size <= chain(nb, dir)) {
+          for (int q = alive_step(dir > 0 ? -1 : np, dir); q >= 0; q = alive_step(q, dir)) {
+            ws_.piece_alive[q] = 0;
+            ++d.pieces_dropped;
+            if (q == e) break;
+          }
+          break;
+        }
+        e = nb;
       }
     }
     int k = 0;

@@ -2,6 +2,7 @@
 // held-out part of the evaluation split (libs/sim evaluation_split.cpp), and the real photo's span.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -60,6 +61,39 @@ AccuracyStats run(const std::string& name, const std::vector<std::uint64_t>& see
   return acc;
 }
 
+// The method on the frames of `seed` whose indices (in the order of run()) are in `pick`.
+AccuracyStats run_frames(const std::string& name, std::uint64_t seed, const std::vector<int>& pick) {
+  const sim::ScenarioLoad ld = sim::load_scenario_file(scenario_path(name));
+  REQUIRE(ld.ok());
+  sim::Scenario empty = ld.scenario;
+  empty.adverse = sim::AdverseSettings{};
+  empty.strip.head_gap_m = 1000.0;
+  sim::StripEmulator no_strip(empty, 1);
+  ExtractionParams p;
+  p.white_level = 255;
+  const RollPathFit fit = fit_roll_path({no_strip.render_at(0.0).image}, p);
+  REQUIRE(fit.ok);
+  p.roll_path = fit.roll_path;
+  StripeExtractor ex(p);
+  ExtractionResult r;
+  AccuracyStats acc;
+  const sim::EvaluationSplit& split = sim::stray_evaluation_split();
+  sim::StripEmulator em(ld.scenario, seed);
+  int k = 0;
+  for (double t = split.first_time_s; t < 600.0; t += split.time_step_s) {
+    if (!em.strip_present_at(t)) continue;
+    if (std::find(pick.begin(), pick.end(), k++) == pick.end()) continue;
+    const sim::EmulatedFrame f = em.render_at(t);
+    ex.extract(f.image, r);
+    std::vector<bool> vis(f.truth.row.size());
+    for (std::size_t c = 0; c < vis.size(); ++c) vis[c] = f.truth.visible(static_cast<int>(c));
+    acc.add(r, f.truth.row, vis);
+    if (acc.frames == static_cast<long long>(pick.size())) break;
+  }
+  REQUIRE(acc.frames == static_cast<long long>(pick.size()));
+  return acc;
+}
+
 std::string realdata(const char* name) {
   const char* dir = std::getenv("FLATSIGHT_REALDATA_DIR");
   if (!dir) return {};
@@ -100,14 +134,16 @@ TEST_CASE("every stray kind with laser gaps and a saturated stripe: followed acr
 }
 
 TEST_CASE("a stray line that is the only peak over a weak stretch is not linked into the stripe", "[stripe][stray]") {
-  // Tuning seeds of stray_combined with such frames: seed 1 frame 32 (a line 4 px below the
-  // stripe across a laser gap, in four pieces), seed 5 frames 7, 14 and 17 (lines 17, 3-4 and
-  // 8.5 px above weak stretches). The extraction before drop_stray_pieces() had 97 and 192 false
-  // points here; now the stripe's pieces on both sides are bridged under the line.
+  // Frames of the tuning seeds of stray_combined with such a line (frame indices as in
+  // bench_stripe_stray --set tuning --frames 120): seed 1 frame 32 (4 px below the stripe across
+  // a laser gap, in four pieces), 42 (4 px above, at the stripe's right end), 81 (3 px above,
+  // between two pieces 195 columns apart); seed 5 frames 7, 14 and 17 (17, 3-4 and 8.5 px above
+  // weak stretches). The extraction before drop_stray_pieces() had 221 and 192 false points in
+  // them; now the line is dropped and the stripe on both sides bridged under it (or left a gap).
   const auto& split = sim::stray_evaluation_split();
   REQUIRE(split.tuning_seeds.size() >= 5);
-  const AccuracyStats a = run("stray_combined", {split.tuning_seeds[0]}, 1, 33);
-  const AccuracyStats b = run("stray_combined", {split.tuning_seeds[4]}, 1, 18);
+  const AccuracyStats a = run_frames("stray_combined", split.tuning_seeds[0], {32, 42, 81});
+  const AccuracyStats b = run_frames("stray_combined", split.tuning_seeds[4], {7, 14, 17});
   INFO("seed 1: false " << a.false_points << ", bridged > 2 px " << a.bridged_over_2px << " of " << a.bridged
                         << "; seed 5: false " << b.false_points << ", bridged > 2 px " << b.bridged_over_2px
                         << " of " << b.bridged);

@@ -29,14 +29,16 @@ struct Common {
 };
 
 // Depths are time: a reader that does not run for a while (a stall of the machine, a busy core)
-// finds what was written meanwhile only while it is in the history. At 1000 frames/s, 16 frames and
-// 256 strip profiles are 16 and 256 ms; with 4 and 32 the chain lost frames after 5-12 ms stalls of
-// this 2-core machine, and a reader of strip profiles with the integration's QoS lost them (a
-// keep-last writer overwrites what a reader has not yet taken; docs/performance.md). Data sharing maps depth + 1 samples of the type's
-// bound (17 x 8 MiB for frames), but only the pages written are resident.
+// finds what was written meanwhile only while it is in the history. At 250 frames/s, 32 frames are
+// 128 ms (at 1000 frames/s 32 ms); 256 strip profiles are 256 ms at 1000 frames/s. With 4 and 32
+// the chain lost frames after 5-12 ms stalls of this 2-core machine, with 16 frames a 150 s run
+// at 250 frames/s lost 33 frames in DDS after a 193 ms stall, and a reader of strip profiles
+// with the integration's QoS lost them (a keep-last writer overwrites what a reader has not yet
+// taken; docs/performance.md). Data sharing maps depth + 1 samples of the type's bound (33 x 8 MiB
+// for frames), but only the pages written are resident: 33 x 1.3 MB for 1280 x 1024 8-bit frames.
 Common common_of(TopicQos kind) {
   switch (kind) {
-    case TopicQos::kFrames: return {BEST_EFFORT_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 16};
+    case TopicQos::kFrames: return {BEST_EFFORT_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 32};
     case TopicQos::kSpeed: return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 50};
     case TopicQos::kStream: return {RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 256};
     case TopicQos::kLatched: return {RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 64};

@@ -13,7 +13,7 @@ namespace flatsight::extraction {
 struct Settings {
   std::string calibration;
   std::string stripe_params;
-  int queue_depth = 8;
+  int queue_depth = 32;
   int min_surface_columns = 20;
   double min_product_height_mm = 0.2;
   double edge_smoothing = 0.5;

@@ -258,8 +258,12 @@ Peak evaluate_peak(const cv::Mat& img, int col, int arg, double peak_value, cons
 #if defined(__SSE2__)
   if constexpr (sizeof(T) == 1) {
     const int reach8 = std::max(cfg.outer, w + 3);
-    if (cfg.fast8 && arg - reach8 >= 0 && arg + reach8 < rows)
-      return evaluate_peak_u8(base, step, arg, reach8, peak_value, cfg, pixels_read);
+    if (cfg.fast8 && arg - reach8 >= 0 && arg + reach8 < rows) {
+      // The plateau found above is the caller's too (the second pass leaves it out).
+      Peak fast = evaluate_peak_u8(base, step, arg, reach8, peak_value, cfg, pixels_read);
+      fast.half_plateau = out.half_plateau;
+      return fast;
+    }
   }
 #endif
   constexpr int kMaxReach = 256 + 3;

@@ -132,6 +132,30 @@ class DiscoveryLog : public eprosima::fastdds::dds::DomainParticipantListener {
   std::multimap<std::string, std::int64_t> writer_ns_;
 };
 
+/// The scheduling the service's systemd unit gives it (deploy/systemd/flatsight-<name>.service:
+/// CPUSchedulingPolicy=fifo and CPUSchedulingPriority), as the argv prefix that applies it
+/// (chrt -f <priority>), or empty: the unit runs it at normal scheduling, or
+/// FLATSIGHT_FAULTS_SCHED=other asks for normal scheduling, or this process may not use SCHED_FIFO.
+std::vector<std::string> unit_scheduling(const std::string& name) {
+  const char* asked = std::getenv("FLATSIGHT_FAULTS_SCHED");
+  if (asked != nullptr && std::string(asked) == "other") return {};
+  static const bool allowed = [] {
+    Process probe({"/usr/bin/chrt", "-f", "1", "/bin/true"});
+    const bool ok = probe.wait(10) == 0;
+    if (!ok) std::fprintf(stderr, "system_faults: SCHED_FIFO not allowed here: the services run at normal scheduling\n");
+    return ok;
+  }();
+  if (!allowed) return {};
+  std::ifstream unit(fs::testing::source_dir() + "/deploy/systemd/flatsight-" + name + ".service");
+  std::string line, policy, priority;
+  while (std::getline(unit, line)) {
+    if (line.rfind("CPUSchedulingPolicy=", 0) == 0) policy = line.substr(20);
+    if (line.rfind("CPUSchedulingPriority=", 0) == 0) priority = line.substr(22);
+  }
+  if (policy != "fifo" || priority.empty()) return {};
+  return {"/usr/bin/chrt", "-f", priority};
+}
+
 /// The chain's processes, the test's DDS readers, what they received.
 class Chain {
  public:
@@ -176,7 +200,10 @@ class Chain {
 
   void define(const std::string& name, std::vector<std::string> argv) { argv_[name] = std::move(argv); }
   void start(const std::string& name, const std::vector<std::string>& extra = {}) {
-    auto argv = argv_.at(name);
+    // As the units run them: under a load the services' SCHED_FIFO is what keeps a restarting
+    // process from delaying the others (docs/deployment.md, Faults).
+    auto argv = unit_scheduling(name);
+    argv.insert(argv.end(), argv_.at(name).begin(), argv_.at(name).end());
     argv.insert(argv.end(), extra.begin(), extra.end());
     processes_[name] = std::make_unique<Process>(argv, env_);
     // The line each service prints once its configuration is read and its DDS entities exist.

@@ -26,27 +26,31 @@ LaserPlaneLut LaserPlaneLut::build(const CameraModel& model) {
   const cv::Matx<double, 1, 5> D = model.dist_coeffs();
   const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200, 1e-10);
 
-  // One OpenCV call per table row: the same iteration as CameraModel::undistort, batched.
-  cv::Mat src(1, lut.width_, CV_64FC2);
-  cv::Mat dst;
-  for (int i = 0; i < lut.height_ + 2; ++i) {
-    const double row = i - 1.0;
-    for (int c = 0; c < lut.width_; ++c) src.at<cv::Vec2d>(0, c) = {double(c), row};
-    cv::undistortPoints(src, dst, K, D, cv::noArray(), cv::noArray(), crit);
-    LaserPointF* out = &lut.table_[static_cast<std::size_t>(i) * lut.width_];
-    for (int c = 0; c < lut.width_; ++c) {
-      const cv::Vec2d q = dst.at<cv::Vec2d>(0, c);
-      const Pixel back = model.distort({q[0], q[1]});
-      if (!std::isfinite(q[0]) || std::hypot(back.col - c, back.row - row) > 1e-6) continue;
-      const Eigen::Vector3d dir = Rt * Eigen::Vector3d(q[0], q[1], 1.0);
-      const double denom = n.dot(dir);
-      if (std::abs(denom) < 1e-12) continue;
-      const double s = (d - n_dot_c) / denom;
-      if (!(s > 0.0)) continue;
-      const Eigen::Vector3d p = centre + s * dir;
-      out[c] = {static_cast<float>(p.x()), static_cast<float>(p.z())};
+  // One OpenCV call per table row: the same iteration as CameraModel::undistort, batched. Rows
+  // are independent, so they are shared among OpenCV's threads (each row computed exactly as one
+  // thread would: the table is the same bits): a restarted extraction is ready sooner.
+  cv::parallel_for_(cv::Range(0, lut.height_ + 2), [&](const cv::Range& rows) {
+    cv::Mat src(1, lut.width_, CV_64FC2);
+    cv::Mat dst;
+    for (int i = rows.start; i < rows.end; ++i) {
+      const double row = i - 1.0;
+      for (int c = 0; c < lut.width_; ++c) src.at<cv::Vec2d>(0, c) = {double(c), row};
+      cv::undistortPoints(src, dst, K, D, cv::noArray(), cv::noArray(), crit);
+      LaserPointF* out = &lut.table_[static_cast<std::size_t>(i) * lut.width_];
+      for (int c = 0; c < lut.width_; ++c) {
+        const cv::Vec2d q = dst.at<cv::Vec2d>(0, c);
+        const Pixel back = model.distort({q[0], q[1]});
+        if (!std::isfinite(q[0]) || std::hypot(back.col - c, back.row - row) > 1e-6) continue;
+        const Eigen::Vector3d dir = Rt * Eigen::Vector3d(q[0], q[1], 1.0);
+        const double denom = n.dot(dir);
+        if (std::abs(denom) < 1e-12) continue;
+        const double s = (d - n_dot_c) / denom;
+        if (!(s > 0.0)) continue;
+        const Eigen::Vector3d p = centre + s * dir;
+        out[c] = {static_cast<float>(p.x()), static_cast<float>(p.z())};
+      }
     }
-  }
+  });
   return lut;
 }
 

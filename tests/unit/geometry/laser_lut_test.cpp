@@ -2,8 +2,11 @@
 
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <vector>
+
+#include <opencv2/core.hpp>
 
 using namespace flatsight::geometry;
 
@@ -77,4 +80,31 @@ TEST_CASE("the look-up table rejects points outside the image", "[geometry]") {
   const std::vector<StripePoint> in{{5, 10.0f}, {-3, 10.0f}, {7, std::nanf("")}};
   std::vector<LaserPointF> out(3);
   CHECK(lut.map(in, out) == 1);
+}
+
+TEST_CASE("the look-up table is the same whatever the number of threads building it", "[geometry]") {
+  const CameraModel cam = make_installation(tilted_params());
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  const LaserPlaneLut one = LaserPlaneLut::build(cam);
+  cv::setNumThreads(4);  // more rows at once than this machine has cores, whatever it has
+  const LaserPlaneLut many = LaserPlaneLut::build(cam);
+  cv::setNumThreads(threads);
+  REQUIRE(one.width() == many.width());
+  REQUIRE(one.height() == many.height());
+  int differing = 0, mapped = 0;
+  for (int row = 0; row < one.height(); ++row) {
+    for (int col = 0; col < one.width(); ++col) {
+      const auto a = one.lookup(col, row);
+      const auto b = many.lookup(col, row);
+      if (a.has_value() != b.has_value() ||
+          (a && (std::memcmp(&a->x_mm, &b->x_mm, sizeof(float)) != 0 ||
+                 std::memcmp(&a->z_mm, &b->z_mm, sizeof(float)) != 0))) {
+        ++differing;
+      }
+      mapped += a ? 1 : 0;
+    }
+  }
+  CHECK(mapped > one.width() * one.height() / 2);
+  CHECK(differing == 0);
 }

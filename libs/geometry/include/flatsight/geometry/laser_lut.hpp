@@ -36,8 +36,9 @@ class LaserPlaneLut {
   LaserPlaneLut() = default;
 
   /// Builds the table from the exact model (about 1.3 million ray/plane intersections for
-  /// 1280x1024: ~1 s on one core). Entries where the model has no mapping (the ray misses the
-  /// plane, or undistortion fails) hold NaN. Requires model.validate().
+  /// 1280x1024: ~0.45 s on one core of the 2-core test machine), its rows shared among OpenCV's
+  /// threads (the same table whatever their number). Entries where the model has no mapping (the
+  /// ray misses the plane, or undistortion fails) hold NaN. Requires model.validate().
   static LaserPlaneLut build(const CameraModel& model);
 
   /// Image width and height the table covers, pixels.

@@ -240,9 +240,14 @@ class Reader {
       if (spares.size() < max_spares) spares.push_back(std::move(item));
     }
     void fill_spares(const Sample& prototype, std::size_t count) {
+      // Made outside the lock: the DDS thread takes samples meanwhile.
+      std::vector<Received<Sample>> made(count, Received<Sample>{prototype, 0});
       std::lock_guard lock(spares_mutex);
       max_spares = std::max(max_spares, count);
-      while (spares.size() < count) spares.push_back(Received<Sample>{prototype, 0});
+      while (spares.size() < count && !made.empty()) {
+        spares.push_back(std::move(made.back()));
+        made.pop_back();
+      }
     }
     common::BoundedQueue<Received<Sample>> queue;
     std::mutex spares_mutex;

@@ -11,10 +11,10 @@ add_dependencies(system_faults flatsight flatsight-acquisition flatsight-extract
 # The kill group runs a second time when its first run fails, and says so. The failure it was
 # added for (every profile flagged speed missing after the extraction's restart) is fixed (data
 # sharing for frames only, docs/deployment.md "Faults"); after that fix it still failed in 3 of 12
-# runs on 2026-12-24 (load 2.5-5) and in 2 of 12 on 2026-12-25 (load 1.7-3.8, the services under
+# runs on 2026-12-24 (load 2.5-5) and in 3 of 23 on 2026-12-25 (load 1.7-10, the services under
 # their units' SCHED_FIFO), for other open defects of issue 18 listed in docs/deployment.md
-# "Faults" (a restarted recorder's endpoints not discovered within 25 s, a process terminated by
-# Fast DDS 2.9 after a peer sharing frames with it was killed), which this does not hide from the log.
+# "Faults" (a restarted participant's endpoints not matched within 15-25 s, a process terminated
+# by Fast DDS 2.9 after a peer sharing frames with it was killed), which this does not hide from the log.
 set(faults_kill_again [=[
 "$0" "$1" && exit 0
 echo "system_faults_kill: FAILED ONCE (an intermittent defect of issue 18, docs/deployment.md Faults); running again"

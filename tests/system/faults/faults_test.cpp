@@ -236,6 +236,16 @@ class Chain {
     }
     return {1e-9 * static_cast<double>(longest), at};
   }
+  /// Pauses of the frame source (as longest_pause) longer than `s` over the whole run.
+  int pauses_over(double s) const {
+    int n = 0;
+    for (std::size_t i = 1; i < frames_.size(); ++i) {
+      const auto& a = frames_[i - 1];
+      const auto& b = frames_[i];
+      if (b.seq == a.seq + 1 && 1e-9 * static_cast<double>(b.stamp_ns - a.stamp_ns) > s) ++n;
+    }
+    return n;
+  }
   Process& process(const std::string& name) { return *processes_.at(name); }
   void kill(const std::string& name) {
     Process& p = process(name);
@@ -538,6 +548,17 @@ TEST_CASE("each service killed with SIGKILL mid-strip and started 2 s later: the
     print(r);
     results.push_back(r);
     if (!back) FAIL(r.fault << ": the chain did not recover\n" << chain.logs());
+  }
+  {
+    // The frame source over the whole run, faults or not: two frames more than max_gap_m apart
+    // (0.15 m at 1.5 m/s: 0.1 s) are a hole wherever they fall.
+    const auto [longest_s, at_ns] = chain.longest_pause(0, now_ns());
+    std::printf("run {\"sched\": \"%s\", \"longest_pause_s\": %.3f, \"frame_spacing_over_0.1_s\": %d, "
+                "\"load\": %.2f}\n",
+                unit_scheduling("acquisition").empty() ? "other" : "units", longest_s, chain.pauses_over(0.1),
+                load_average());
+    (void)at_ns;
+    std::fflush(stdout);
   }
   INFO(chain.logs());
   // Nobody else needed a restart: every process is the one started (or restarted) by the test.

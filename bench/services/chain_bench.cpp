@@ -24,6 +24,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -94,6 +95,9 @@ struct Options {
   std::string work_dir;
   std::string record_dir;
   int recorder_workers = 2;
+  int recorder_nice = -1;         // compression.nice; -1: the recorder's default
+  int recorder_backlog = -1;      // compression.backlog; -1: the recorder's default
+  int recorder_rt_priority = -1;  // receive.rt_priority; -1: the recorder's default
 };
 
 // ---- the measuring threads ----
@@ -524,6 +528,16 @@ int main(int argc, char** argv) {
   app.add_option("--recorder-workers", opt.recorder_workers, "with --record: the recorder's compression.workers")
       ->check(CLI::Range(1, 16))
       ->capture_default_str();
+  app.add_option("--recorder-nice", opt.recorder_nice,
+                 "with --record: the recorder's compression.nice (default: the recorder's own, 10)")
+      ->check(CLI::Range(0, 19));
+  app.add_option("--recorder-backlog", opt.recorder_backlog,
+                 "with --record: the recorder's compression.backlog, frames waiting for compression before one is "
+                 "stored RAW (default: the recorder's own, 8)")
+      ->check(CLI::Range(1, 256));
+  app.add_option("--recorder-rt-priority", opt.recorder_rt_priority,
+                 "with --record: the recorder's receive.rt_priority (default: the recorder's own, 1; 0: normal)")
+      ->check(CLI::Range(0, 99));
   try {
     app.parse(argc, argv);
     opt.rates = parse_rates(rates_text);
@@ -587,8 +601,14 @@ int main(int argc, char** argv) {
     std::filesystem::create_directories(opt.record_dir);
     opt.record_dir = std::filesystem::canonical(opt.record_dir).string();
     const std::string config = opt.work_dir + "/recorder.yaml";
-    std::ofstream(config) << "recordings_dir: " << opt.record_dir << "\nmin_free_mb: 0\ncompression:\n  workers: "
-                          << opt.recorder_workers << "\n";
+    {
+      std::ofstream yaml(config);
+      yaml << "recordings_dir: " << opt.record_dir << "\nmin_free_mb: 0\ncompression:\n  workers: "
+           << opt.recorder_workers << "\n";
+      if (opt.recorder_nice >= 0) yaml << "  nice: " << opt.recorder_nice << "\n";
+      if (opt.recorder_backlog >= 0) yaml << "  backlog: " << opt.recorder_backlog << "\n";
+      if (opt.recorder_rt_priority >= 0) yaml << "receive:\n  rt_priority: " << opt.recorder_rt_priority << "\n";
+    }
     std::vector<std::string> rec_argv{opt.bin_dir + "/flatsight-recorder", "--config", config};
     for (const auto& exe : {rec_argv[0], opt.bin_dir + "/flatsight"}) {
       if (!std::filesystem::exists(exe)) {
@@ -872,8 +892,25 @@ int main(int argc, char** argv) {
           {"recorder_cpu_cores", span_s > 0 ? cpu_s / span_s : 0.0},
           {"check_exit_status", check_status},
           {"check_output", check.out() + check.err()},
+          {"recorder_config", {{"nice", opt.recorder_nice}, {"backlog", opt.recorder_backlog},
+                               {"rt_priority", opt.recorder_rt_priority}}},
           {"goal", {{"frames_dropped_max", 0}, {"met", dropped == 0 && written == total && check_status == 0}}},
       };
+      {
+        // Where the recorder lost frames and why frames went RAW: its health counters over the
+        // recording, from its last report before the start to its last one (about 1 s after the stop).
+        std::lock_guard lock(c.mutex);
+        const Report* before = report_before(c.reports, "recorder", recording_start_ns);
+        const Report* last = report_before(c.reports, "recorder", std::numeric_limits<std::int64_t>::max());
+        json counters;
+        for (const char* name : {"dropped_dds_lost", "frames_seq_missing", "dropped_queue", "dropped_serialise",
+                                 "frames_raw_behind", "frames_raw_taken", "buffers_allocated"}) {
+          counters[name] = diff(before, last, name);
+        }
+        counters["handover_max_us"] = last != nullptr ? counter(last->health, "handover_max_us") : 0;
+        counters["queue_high_water"] = last != nullptr ? counter(last->health, "queue_high_water") : 0;
+        recording["health"] = counters;
+      }
       std::fprintf(stderr, "%s: recorder: %llu of %llu frames written, %llu dropped, %llu raw, check exit %d\n", kName,
                    static_cast<unsigned long long>(written), static_cast<unsigned long long>(total),
                    static_cast<unsigned long long>(dropped), static_cast<unsigned long long>(raw), check_status);

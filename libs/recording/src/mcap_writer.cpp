@@ -29,6 +29,15 @@ bool McapWriterOptions::validate(std::string* error) const {
 
 namespace {
 
+// The most one write() call writes. This machine's kernel runs preempt=none: a thread inside a
+// system call keeps its core until the call returns, even from a SCHED_FIFO thread that wakes for
+// it, and a chunk's write() of 4 to 5 MiB took 4.3 ms (median) to 87 ms here while the chain
+// measured at 250 frames/s beside the recorder (the page cache's new pages are initialised in it).
+// In pieces of 256 KiB the extraction's profiles over 1 ms fell from 0.9-1.1 % to 0.1-0.4 % in
+// that bench (docs/recording.md); the bytes written are the same. (Cutting sync_file_range() and
+// posix_fadvise() the same way made it worse: the chain's publisher then woke up to 126 ms late.)
+constexpr std::size_t kMaxSyscallBytes = 256u << 10;
+
 struct SchemaEntry {
   std::uint16_t id;
   std::string name, encoding;
@@ -117,12 +126,14 @@ struct McapWriter::State {
     return write_all(fd, bytes.data(), bytes.size(), nullptr);
   }
 
-  /// write() until every byte is written; pos advances by what was written. `at`: pwrite there.
+  /// write() until every byte is written, at most kMaxSyscallBytes per call; pos advances by
+  /// what was written. `at`: pwrite there.
   McapStatus write_all(int to, const std::uint8_t* data, std::size_t size, const std::uint64_t* at) {
     std::size_t done = 0;
     while (done < size) {
-      const ssize_t n = at != nullptr ? ::pwrite(to, data + done, size - done, static_cast<off_t>(*at + done))
-                                      : ::write(to, data + done, size - done);
+      const std::size_t piece = std::min(size - done, kMaxSyscallBytes);
+      const ssize_t n = at != nullptr ? ::pwrite(to, data + done, piece, static_cast<off_t>(*at + done))
+                                      : ::write(to, data + done, piece);
       if (n < 0) {
         if (errno == EINTR) continue;
         return fail(McapError::io, std::string("write failed: ") + std::strerror(errno));

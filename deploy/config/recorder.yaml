@@ -16,7 +16,7 @@ compression:
 queue:
   items: 256                  # samples waiting for the writer thread; beyond: dropped (counted)
   max_mb: 512                 # their bytes
-  dds_frames: 16              # the DDS reader's frame queue (drop oldest, counted)
+  dds_frames: 32              # the DDS reader's frame queue (drop oldest, counted), as deep as the writer's history
   dds_samples: 256            # the DDS reader's queue of every other topic
 
 receive:

@@ -11,7 +11,7 @@ namespace flatsight::recorder {
 struct RecorderConfig {
   std::string file;          ///< the file read, "(defaults)" without one
   RecorderOptions recorder;  ///< known_topics, software_version and host are the shell's to fill
-  std::size_t dds_queue_frames = 16;   ///< the DDS reader's queue of frames (drop oldest, counted)
+  std::size_t dds_queue_frames = 32;   ///< the DDS reader's queue of frames (drop oldest, counted): the frames writer's history
   std::size_t dds_queue_samples = 256;  ///< the DDS reader's queue of every other topic
   /// SCHED_FIFO priority of the DDS thread that takes the frames (0: normal scheduling).
   int receive_rt_priority = 1;

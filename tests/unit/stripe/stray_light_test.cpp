@@ -27,12 +27,10 @@ std::string scenario_path(const std::string& name) {
   return std::string(src ? src : ".") + "/deploy/scenarios/" + name + ".yaml";
 }
 
-// The method on `frames` frames at each of the first `seeds` seeds of the list, the roll path
-// characterised on a frame of the same installation without strip and adverse conditions.
-AccuracyStats run(const std::string& name, const std::vector<std::uint64_t>& seed_list, int seeds, int frames) {
-  const sim::ScenarioLoad ld = sim::load_scenario_file(scenario_path(name));
-  REQUIRE(ld.ok());
-  sim::Scenario empty = ld.scenario;
+// The method's parameters with the roll path characterised on a frame of the same installation
+// without strip and adverse conditions.
+ExtractionParams characterised_params(const sim::Scenario& scenario) {
+  sim::Scenario empty = scenario;
   empty.adverse = sim::AdverseSettings{};
   empty.strip.head_gap_m = 1000.0;
   sim::StripEmulator no_strip(empty, 1);
@@ -41,7 +39,15 @@ AccuracyStats run(const std::string& name, const std::vector<std::uint64_t>& see
   const RollPathFit fit = fit_roll_path({no_strip.render_at(0.0).image}, p);
   REQUIRE(fit.ok);
   p.roll_path = fit.roll_path;
-  StripeExtractor ex(p);
+  return p;
+}
+
+// The method on `frames` frames at each of the first `seeds` seeds of the list, the roll path
+// characterised on a frame of the same installation without strip and adverse conditions.
+AccuracyStats run(const std::string& name, const std::vector<std::uint64_t>& seed_list, int seeds, int frames) {
+  const sim::ScenarioLoad ld = sim::load_scenario_file(scenario_path(name));
+  REQUIRE(ld.ok());
+  StripeExtractor ex(characterised_params(ld.scenario));
   ExtractionResult r;
   AccuracyStats acc;
   const sim::EvaluationSplit& split = sim::stray_evaluation_split();
@@ -65,16 +71,7 @@ AccuracyStats run(const std::string& name, const std::vector<std::uint64_t>& see
 AccuracyStats run_frames(const std::string& name, std::uint64_t seed, const std::vector<int>& pick) {
   const sim::ScenarioLoad ld = sim::load_scenario_file(scenario_path(name));
   REQUIRE(ld.ok());
-  sim::Scenario empty = ld.scenario;
-  empty.adverse = sim::AdverseSettings{};
-  empty.strip.head_gap_m = 1000.0;
-  sim::StripEmulator no_strip(empty, 1);
-  ExtractionParams p;
-  p.white_level = 255;
-  const RollPathFit fit = fit_roll_path({no_strip.render_at(0.0).image}, p);
-  REQUIRE(fit.ok);
-  p.roll_path = fit.roll_path;
-  StripeExtractor ex(p);
+  StripeExtractor ex(characterised_params(ld.scenario));
   ExtractionResult r;
   AccuracyStats acc;
   const sim::EvaluationSplit& split = sim::stray_evaluation_split();

@@ -414,7 +414,6 @@ class Run {
   }
 
  private:
-
   // ---- Step 3: local search along the roll path from both sides -----------------------------
   void local_search() {
     res_.roll_left_end = search_side(0, w_, +1);
@@ -892,11 +891,18 @@ class Run {
       trim(j, -1);
       trim(j + 1, +1);
     }
+    keep_marked_points(true);
+  }
+
+  // Keeps the points whose ws_.keep is set, in order. carry_span_starts: a dropped point that
+  // began a spline passes that on to the next point kept.
+  void keep_marked_points(bool carry_span_starts) {
+    const int n = static_cast<int>(ws_.mc.size());
     int k = 0;
     bool start_next = false;
     for (int j = 0; j < n; ++j) {
       if (!ws_.keep[j]) {
-        start_next = start_next || ws_.span_start[j];
+        start_next = carry_span_starts && (start_next || ws_.span_start[j]);
         continue;
       }
       ws_.mc[k] = ws_.mc[j];
@@ -1046,8 +1052,6 @@ class Run {
         if (nb < 0) break;
         const int a = dir > 0 ? e : nb, b = dir > 0 ? nb : e;  // a before b
         const Hermite h = link(a, b);
-        const bool joined = mc[ws_.piece_first[b]] - mc[ws_.piece_last[a]] - 1 <= p_.max_gap_columns &&
-                            continues(h, gap_tolerance(h));
         // The step from the least-squares lines through each side's kSlopePoints points next to
         // the gap but the last kEndFit (a faint end bends), where both sides have that many.
         const bool firm = size(a) >= kEndFit + kSlopePoints && size(b) >= kEndFit + kSlopePoints;
@@ -1060,7 +1064,7 @@ class Run {
           lines.y1 = ls_line_at(mc, mr, lb0, lb1, h.x1);
           lines.m1 = ls_slope(mc, mr, lb0, lb1);
         }
-        if (joined && firm && !continues(h, 2 * eps) && step(lines) > 2 * eps && kEndShare * g_size <= chain(nb, dir)) {
+        if (firm && joins(a, b) && !continues(h, 2 * eps) && step(lines) > 2 * eps && kEndShare * g_size <= chain(nb, dir)) {
           for (int q = alive_step(dir > 0 ? -1 : np, dir); q >= 0; q = alive_step(q, dir)) {
             ws_.piece_alive[q] = 0;
             ++d.pieces_dropped;
@@ -1071,19 +1075,12 @@ class Run {
         e = nb;
       }
     }
-    int k = 0;
+    ws_.keep.assign(static_cast<std::size_t>(n), 1);
     for (int p = 0; p < np; ++p) {
-      if (!ws_.piece_alive[p]) continue;
-      for (int i = ws_.piece_first[p]; i <= ws_.piece_last[p]; ++i) {
-        ws_.mc[k] = ws_.mc[i];
-        ws_.mr[k] = ws_.mr[i];
-        ws_.span_start[k] = ws_.span_start[i];
-        ++k;
-      }
+      if (ws_.piece_alive[p]) continue;
+      for (int i = ws_.piece_first[p]; i <= ws_.piece_last[p]; ++i) ws_.keep[i] = 0;
     }
-    ws_.mc.resize(static_cast<std::size_t>(k));
-    ws_.mr.resize(static_cast<std::size_t>(k));
-    ws_.span_start.resize(static_cast<std::size_t>(k));
+    keep_marked_points(false);
   }
 
   // ---- Step 5: split, remove short splines and islands ---------------------------------------

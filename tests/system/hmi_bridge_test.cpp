@@ -632,7 +632,7 @@ TEST_CASE("under the live chain a PLC names the strip and reads every flatness p
   REQUIRE(eventually(10.0, [&] { return integration.err().find("the next strip is 'COIL-4711'") != std::string::npos; }));
   Process poller({"/usr/bin/python3", peer_script(), "poll", "--port", p, "--map", map, "--seconds", "120"});
   Process acquisition({fs::testing::bin("flatsight-acquisition"), "--config", chain.acquisition_config,
-                       "--wait-for-readers", "30"},
+                       "--wait-for-readers", "30", "--speed-readers", "2"},
                       dds.env());
   std::vector<fs::idl::FlatnessProfile> published;
   bool tail = false;

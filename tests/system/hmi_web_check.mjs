@@ -57,6 +57,7 @@ try {
       await p.waitForFunction(() => document.getElementById('link').textContent === 'live', { timeout: 30000, polling: 50 });
     }
     console.log('READY');  // the test starts the camera now
+    const t0 = Date.now();
     await a.waitForFunction(() => window.flatsight.latest !== null, { timeout: 90000, polling: 50 });
     // From the first profile drawn on, the live panels (header, map, latest profile) only change
     // texts in place: a node added per profile is garbage the renderer keeps (docs/hmi.md).
@@ -74,9 +75,13 @@ try {
     const hashes = new Set();
     let strip = '';
     let listed = false;
+    const seen = [];  // what each poll saw (ms after READY, interval shown, map rows): for a failure's report
     const until = Date.now() + 100000;
     while (Date.now() < until && !listed) {
       const s = await shown(a);
+      if (s && (seen.length === 0 || seen[seen.length - 1][1] !== s.interval) && seen.length < 200) {
+        seen.push([Date.now() - t0, s.interval, await a.evaluate(() => window.flatsight.rows.length)]);
+      }
       if (s && !profiles.has(s.interval) && s.interval === s.exact.interval) {
         profiles.set(s.interval, s);
         strip = s.strip_id;
@@ -95,6 +100,10 @@ try {
     out.profiles = [...profiles.values()];
     out.distinct_maps = hashes.size;
     out.history_listed = listed;
+    out.seen = seen;
+    out.loop_ms = Date.now() - t0;
+    out.reconnects = await a.evaluate(() => window.flatsight.stats.reconnects);
+    out.snapshots = await a.evaluate(() => window.flatsight.stats.snapshots);
     out.second_page_profiles = await b.evaluate(() => window.flatsight.stats.drawn.length);
     out.second_page_rows = await b.evaluate(() => window.flatsight.rows.length);
     out.latencies_ms = await a.evaluate(() => window.flatsight.stats.drawn.map((d) => d.latency_ms));

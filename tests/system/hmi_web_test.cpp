@@ -162,8 +162,11 @@ TEST_CASE("the operators' page shows the live chain's profiles, lists the strip 
   }
   INFO("browser: " << check.err());
   REQUIRE(check.out().find("READY") != std::string::npos);
+  // Speed has two readers here, the integration and the bridge: with the bridge's alone the camera
+  // may start before the integration's reader has matched, and the strip's first metres then reach
+  // the integration without a speed (a shorter strip, fewer profiles).
   Process acquisition({fs::testing::bin("flatsight-acquisition"), "--config", chain.acquisition_config,
-                       "--wait-for-readers", "30"},
+                       "--wait-for-readers", "30", "--speed-readers", "2"},
                       dds.env());
   std::map<std::uint32_t, fs::idl::FlatnessProfile> published;
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(110);
@@ -172,6 +175,15 @@ TEST_CASE("the operators' page shows the live chain's profiles, lists the strip 
   }
   while (auto s = profiles.pop_for(std::chrono::milliseconds(0))) published[s->sample.interval()] = s->sample;
   const json r = browser_result(check, 30);
+  // What DDS carried and what the page saw when, first: the profiles' numbers follow (and are long).
+  std::ostringstream carried;
+  for (const auto& [k, s] : published) {
+    carried << " " << k << " [" << s.start_m() << ", " << s.end_m() << "] flags " << s.quality_flags() << ";";
+  }
+  INFO("published (" << published.size() << "):" << carried.str());
+  INFO("page: seen (ms, interval, rows) " << r.value("seen", json::array()).dump() << ", loop " << r.value("loop_ms", -1)
+                                          << " ms, reconnects " << r.value("reconnects", -1) << ", snapshots "
+                                          << r.value("snapshots", -1));
   INFO("browser: " << r.dump().substr(0, 4000));
   REQUIRE(!r.contains("error"));
   CHECK(r["page_errors"].empty());

@@ -169,7 +169,7 @@ TEST_CASE("secured, the whole chain runs and the PLC bridge serves the integrati
   REQUIRE(profiles.wait_for_writers(1, std::chrono::seconds(40)));
   std::this_thread::sleep_for(std::chrono::seconds(3));  // extraction -> integration matched too
   Process acquisition({fs::testing::bin("flatsight-acquisition"), "--config", chain.acquisition_config,
-                       "--wait-for-readers", "30"},
+                       "--wait-for-readers", "30", "--speed-readers", "2"},
                       identity("plant-a", "acquisition"));
   int received = 0;
   bool tail = false;

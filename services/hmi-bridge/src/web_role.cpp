@@ -179,6 +179,8 @@ void WebRole::report(dds::HealthPublisher& h) const {
     h.set_counter("web_live_pages", c.live_clients.load());
     h.set_counter("web_refused", c.forbidden.load() + c.live_refused.load());
   }
+  // Live pages that fell behind the event ring and were cut off (they reconnect with a snapshot).
+  if (hub_) h.set_counter("web_overruns", hub_->overruns());
   if (archive_) {
     h.set_counter("archive_written", archive_->written());
     h.set_counter("archive_dropped", archive_->dropped());

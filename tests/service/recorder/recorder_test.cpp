@@ -87,12 +87,14 @@ rec::RecorderOptions options_in(const std::string& dir) {
   return o;
 }
 
-std::string temp_dir(const std::string& name) {
-  const fsys::path p = fsys::temp_directory_path() / ("flatsight_rec_" + name + "_" + std::to_string(getpid()));
+std::string temp_dir_in(const fsys::path& parent, const std::string& name) {
+  const fsys::path p = parent / ("flatsight_rec_" + name + "_" + std::to_string(getpid()));
   fsys::remove_all(p);
   fsys::create_directories(p);
   return p.string();
 }
+
+std::string temp_dir(const std::string& name) { return temp_dir_in(fsys::temp_directory_path(), name); }
 
 std::vector<std::string> mcap_files(const std::string& dir) {
   std::vector<std::string> out;
@@ -319,12 +321,15 @@ TEST_CASE("a frame still to compress when the writer's queue is half full is sto
   // One worker compressing noisy 1280 x 1024 frames at igzip level 3 (several ms each) while they arrive
   // at 400 frames/s, the backlog never full: without the writer taking frames back from the
   // compression, the queue fills behind the frame being compressed and frames are dropped.
-  const std::string dir = temp_dir("taken_back");
+  // The file goes to memory where there is a tmpfs: the test is of the take-back, not of the disk,
+  // and beside other tests the writer's disk writes of RAW frames (520 MB/s) fell behind and
+  // filled the queue (a frame dropped, 2026-12-25); the queue of 200 gives the writer 0.5 s.
+  const std::string dir = fsys::is_directory("/dev/shm") ? temp_dir_in("/dev/shm", "taken_back") : temp_dir("taken_back");
   auto o = options_in(dir);
   o.workers = 1;
   o.zlib_level = 3;  // the slowest: 7 to 15 ms a frame here
   o.compress_backlog = 4096;
-  o.queue_items = 100;
+  o.queue_items = 200;
   o.writer.chunk_size_bytes = 4u << 20;
   std::vector<fs::idl::Frame> distinct;
   std::uint32_t noise = 12345;

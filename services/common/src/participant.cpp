@@ -12,6 +12,10 @@
 #include <flatsight/idl/StripData.h>
 #include <flatsight/idl/StripProfile.h>
 
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <cstdlib>
 #include <mutex>
 #include <filesystem>
@@ -56,7 +60,45 @@ void register_all_types() {
     idl::Health health;
   });
 }
+
+bool udp_port_free(int port) {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return true;  // cannot tell: Fast DDS will find out
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_ANY);
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  const bool free = ::bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0;
+  ::close(fd);
+  return free;
+}
+
 }  // namespace
+
+int fresh_participant_id(int domain) {
+  if (const char* env = std::getenv("FLATSIGHT_DDS_PARTICIPANT_ID"); env != nullptr && *env != '\0') {
+    if (std::string(env) == "auto") return -1;
+    char* end = nullptr;
+    const long id = std::strtol(env, &end, 10);
+    return *end == '\0' && id >= 0 && id < kMaxParticipantIds ? static_cast<int>(id) : -1;
+  }
+  // The RTPS port mapping (PB 7400, DG 250, PG 2; d1 10 metatraffic unicast, d3 11 user unicast),
+  // which Fast DDS's shared-memory transport uses for its port numbers too.
+  const int base = 7400 + 250 * domain;
+  std::error_code ec;
+  const bool shm = std::filesystem::is_directory("/dev/shm", ec);
+  for (int id = 0; id < kMaxParticipantIds; ++id) {
+    const int meta = base + 10 + 2 * id;
+    const int user = base + 11 + 2 * id;
+    if (shm && (std::filesystem::exists("/dev/shm/fastrtps_port" + std::to_string(meta), ec) ||
+                std::filesystem::exists("/dev/shm/fastrtps_port" + std::to_string(user), ec))) {
+      continue;  // held by a live participant, or left by a dead one
+    }
+    if (!udp_port_free(meta) || !udp_port_free(user)) continue;
+    return id;
+  }
+  return -1;
+}
 
 std::unique_ptr<Participant> Participant::create(const ParticipantOptions& options,
                                                  std::string* error) {
@@ -105,6 +147,11 @@ std::unique_ptr<Participant> Participant::create(const ParticipantOptions& optio
     }
   }
   qos.name(options.name);
+  // A participant restarted after a crash would otherwise take its dead predecessor's ports (Fast
+  // DDS picks the lowest free), shared-memory port included, which its peers still hold open on
+  // the segment the dead one had: what they send it is lost until their watchdog notices, and
+  // discovery waits for the next announcement (docs/deployment.md, Faults).
+  if (qos.wire_protocol().participant_id < 0) qos.wire_protocol().participant_id = fresh_participant_id(domain);
   if (self->type_information_) {
     // The TypeInformation is only hashes: a tool resolves the types it names through the TypeLookup
     // service, which must then answer here. (Fast DDS 2.9 builds a type with an enumeration member

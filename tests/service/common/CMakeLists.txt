@@ -10,3 +10,6 @@ target_include_directories(service_acquisition_recording_player PRIVATE ${PROJEC
 # writer of each maps in /dev/shm.
 flatsight_add_test(NAME service_common_topics SOURCES topics_test.cpp
   LIBS flatsight::dds flatsight_test_support LABELS service)
+# The participant id a new participant takes (services/common/src/participant.cpp).
+flatsight_add_test(NAME service_common_participant_id SOURCES participant_id_test.cpp
+  LIBS flatsight::dds flatsight_test_support LABELS service)

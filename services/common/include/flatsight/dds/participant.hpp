@@ -39,6 +39,15 @@ struct ParticipantOptions {
 /// The domain given by `requested`, or $FLATSIGHT_DOMAIN, or 0. Out-of-range values give -1.
 int resolve_domain(int requested);
 
+/// Participant ids of a domain (ports stay within the domain's 250).
+inline constexpr int kMaxParticipantIds = 120;
+
+/// The participant id a new participant of `domain` takes: the lowest whose unicast ports no
+/// process has bound and whose shared-memory port files (/dev/shm/fastrtps_port<N>) do not exist,
+/// neither a live participant's nor one a killed participant left; -1 (Fast DDS's own choice)
+/// when there is none. $FLATSIGHT_DDS_PARTICIPANT_ID: "auto" for Fast DDS's choice, or an id.
+int fresh_participant_id(int domain);
+
 class Participant {
  public:
   /// Creates the participant. On failure returns null and sets `error` to one line naming the

@@ -29,6 +29,11 @@ namespace fsdds = flatsight::dds;
 
 namespace {
 
+/// With flow control (a playback at rate max), the wait after the extraction's endpoints matched
+/// and before the first frame: Fast DDS 2.9 repairs a lost endpoint announcement at the next
+/// heartbeat of its builtin endpoint writers, every 1 s.
+constexpr double kFlowControlSettleS = 1.2;
+
 class DdsOutputs final : public acq::Outputs {
  public:
   DdsOutputs(fsdds::Participant& participant, const acq::FramesConfig& frames)
@@ -268,6 +273,14 @@ int main(int argc, char** argv) {
                      "flatsight-acquisition: WARNING: no writer of %s (the extraction) after %.1f s: frames will "
                      "wait for credits that may never come (each up to credit_timeout_s)\n",
                      fsdds::kStripProfilesTopic, static_cast<double>(wait_ms.count()) / 1000.0);
+      } else if (credits->matched() >= 1) {
+        // This side has matched the extraction's endpoints; its reader of frames may match this
+        // writer up to one endpoint heartbeat of Fast DDS later (1 s, when the first announcement
+        // was lost: docs/deployment.md, Faults), and a frame written before is lost to it. A
+        // playback that must not lose one waits that long once, before its first frame.
+        std::fprintf(stderr, "flatsight-acquisition: flow control: %s matched; first frame in %.1f s\n",
+                     fsdds::kStripProfilesTopic, kFlowControlSettleS);
+        static_cast<void>(signals.wait_for(std::chrono::milliseconds(static_cast<std::int64_t>(kFlowControlSettleS * 1000.0))));
       }
     }
     FrameRateMeter meter;

@@ -75,21 +75,23 @@ bool udp_port_free(int port) {
 
 }  // namespace
 
-int fresh_participant_id(int domain) {
+int fresh_participant_id(int domain, const eprosima::fastrtps::rtps::PortParameters& ports) {
   if (const char* env = std::getenv("FLATSIGHT_DDS_PARTICIPANT_ID"); env != nullptr && *env != '\0') {
     if (std::string(env) == "auto") return -1;
     char* end = nullptr;
     const long id = std::strtol(env, &end, 10);
     return *end == '\0' && id >= 0 && id < kMaxParticipantIds ? static_cast<int>(id) : -1;
   }
-  // The RTPS port mapping (PB 7400, DG 250, PG 2; d1 10 metatraffic unicast, d3 11 user unicast),
-  // which Fast DDS's shared-memory transport uses for its port numbers too.
-  const int base = 7400 + 250 * domain;
+  // Metatraffic (d1) and user (d3) unicast ports of each id, which Fast DDS's shared-memory
+  // transport uses for its port numbers too.
+  const int base = static_cast<int>(ports.portBase + ports.domainIDGain * static_cast<std::uint32_t>(domain));
+  const int gain = static_cast<int>(ports.participantIDGain);
   std::error_code ec;
   const bool shm = std::filesystem::is_directory("/dev/shm", ec);
   for (int id = 0; id < kMaxParticipantIds; ++id) {
-    const int meta = base + 10 + 2 * id;
-    const int user = base + 11 + 2 * id;
+    const int meta = base + static_cast<int>(ports.offsetd1) + gain * id;
+    const int user = base + static_cast<int>(ports.offsetd3) + gain * id;
+    if (user > 65535) break;
     if (shm && (std::filesystem::exists("/dev/shm/fastrtps_port" + std::to_string(meta), ec) ||
                 std::filesystem::exists("/dev/shm/fastrtps_port" + std::to_string(user), ec))) {
       continue;  // held by a live participant, or left by a dead one
@@ -151,7 +153,9 @@ std::unique_ptr<Participant> Participant::create(const ParticipantOptions& optio
   // DDS picks the lowest free), shared-memory port included, which its peers still hold open on
   // the segment the dead one had: what they send it is lost until their watchdog notices, and
   // discovery waits for the next announcement (docs/deployment.md, Faults).
-  if (qos.wire_protocol().participant_id < 0) qos.wire_protocol().participant_id = fresh_participant_id(domain);
+  if (qos.wire_protocol().participant_id < 0) {
+    qos.wire_protocol().participant_id = fresh_participant_id(domain, qos.wire_protocol().port);
+  }
   if (self->type_information_) {
     // The TypeInformation is only hashes: a tool resolves the types it names through the TypeLookup
     // service, which must then answer here. (Fast DDS 2.9 builds a type with an enumeration member

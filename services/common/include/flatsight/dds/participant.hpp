@@ -7,6 +7,7 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
+#include <fastdds/rtps/common/PortParameters.h>
 
 #include <map>
 #include <memory>
@@ -45,8 +46,10 @@ inline constexpr int kMaxParticipantIds = 120;
 /// The participant id a new participant of `domain` takes: the lowest whose unicast ports no
 /// process has bound and whose shared-memory port files (/dev/shm/fastrtps_port<N>) do not exist,
 /// neither a live participant's nor one a killed participant left; -1 (Fast DDS's own choice)
-/// when there is none. $FLATSIGHT_DDS_PARTICIPANT_ID: "auto" for Fast DDS's choice, or an id.
-int fresh_participant_id(int domain);
+/// when there is none. `ports`: the participant's port mapping (its QoS's, the RTPS defaults
+/// unless a profile changes them). $FLATSIGHT_DDS_PARTICIPANT_ID: "auto" for Fast DDS's choice,
+/// or an id.
+int fresh_participant_id(int domain, const eprosima::fastrtps::rtps::PortParameters& ports = {});
 
 class Participant {
  public:
